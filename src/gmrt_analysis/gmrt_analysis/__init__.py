@@ -1,0 +1,1 @@
+"""Analysis: frequency response, step metrics, seed-chapter reports, benchmarks, the mismatch doctor, and the gmrt command."""

@@ -1,0 +1,1 @@
+"""Graph runner (gmrt up), a ros2 run/param shim, bag recording and replay."""

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gmrt_bringup</name>
+  <version>0.1.0</version>
+  <description>Graph runner (gmrt up), a ros2 run/param shim, bag recording and replay.</description>
+  <maintainer email="servo@gmrt-servo.dev">gmrt-servo developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>gmrt_common</exec_depend>
+  <exec_depend>gmrt_sim</exec_depend>
+  <exec_depend>gmrt_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

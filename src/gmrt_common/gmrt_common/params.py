@@ -1,0 +1,193 @@
+"""Load, validate, modify and write parameter sets in the ROS 2 params-file format.
+
+A file looks like::
+
+    /**:
+      ros__parameters:
+        axis: azimuth
+        motor:
+          R_m: 1.828   # ohm, Table 2.2
+          ...
+
+The same file is given to the nodes (``--ros-args --params-file``) and to the
+library (:func:`load_params`). Every key of the schema must be present; a
+missing, unknown (misspelled), non-finite or out-of-range value raises
+:class:`ParamError` naming the key and the file. Nothing runs on defaults.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_common.schema import ParamSpec, is_group, specs, walk_specs
+
+__all__ = ['ParamError', 'load_params', 'params_from_flat', 'flatten', 'replace', 'to_flat',
+           'write_params', 'read_params_file']
+
+
+class ParamError(ValueError):
+    """A parameter file or value is wrong; the message names the key, the file and the fix."""
+
+
+def read_params_file(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a ROS 2 params file into a flat {dotted key: value} dict (the `/**` section)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ParamError(f'{path}: cannot read parameter file ({exc.strerror})') from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParamError(f'{path}: not valid YAML: {exc}') from None
+    if not isinstance(doc, dict) or len(doc) != 1:
+        raise ParamError(f"{path}: expected one top-level node section such as '/**:' "
+                         f"holding 'ros__parameters:'")
+    (section, body), = doc.items()
+    if not isinstance(body, dict) or 'ros__parameters' not in body:
+        raise ParamError(f"{path}: section {section!r} has no 'ros__parameters:' mapping")
+    return flatten(body['ros__parameters'], source=str(path))
+
+
+def flatten(tree: Any, prefix: str = '', source: str = '<dict>') -> dict[str, Any]:
+    """Nested mapping -> {dotted key: leaf value}, as ROS 2 flattens a params file."""
+    out: dict[str, Any] = {}
+    if not isinstance(tree, Mapping):
+        raise ParamError(f'{source}: expected a mapping at {prefix.rstrip(".") or "top level"}')
+    for k, v in tree.items():
+        key = f'{prefix}{k}'
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + '.', source))
+        else:
+            out[key] = v
+    return out
+
+
+def load_params(path: str | os.PathLike, cls: type = AxisParams) -> Any:
+    """Load and validate parameter file `path` into a frozen `cls` instance."""
+    return params_from_flat(read_params_file(path), cls, source=str(path))
+
+
+def params_from_flat(flat: Mapping[str, Any], cls: type = AxisParams, source: str = '<dict>',
+                     allow_extra: bool = False) -> Any:
+    """Validate a flat {dotted key: value} mapping into a frozen `cls` instance."""
+    schema = specs(cls)
+    problems = []
+    extra = [k for k in flat if k not in schema]
+    if extra and not allow_extra:
+        for k in extra:
+            near = difflib.get_close_matches(k, schema.keys(), n=1)
+            hint = f"; did you mean '{near[0]}'?" if near else '; remove it'
+            problems.append(f"unknown key '{k}'{hint}")
+    values = {}
+    for key, spec in schema.items():
+        if key not in flat:
+            problems.append(f"missing key '{key}' ({spec.unit or spec.kind.__name__}: {spec.doc}); add it")
+            continue
+        try:
+            values[key] = spec.check(flat[key])
+        except ValueError as exc:
+            problems.append(f"key '{key}': {exc}")
+    if problems:
+        raise ParamError(f'{source}: ' + ('\n  '.join([''] + problems) if len(problems) > 1 else problems[0]))
+    return _build(cls, values, '', source)
+
+
+def _build(cls: type, values: Mapping[str, Any], prefix: str, source: str) -> Any:
+    kwargs = {}
+    for key, item in walk_specs(cls, prefix):
+        name = key[len(prefix):]
+        if '.' in name:
+            continue
+        kwargs[name] = _build(item, values, key + '.', source) if is_group(item) else values[key]
+    obj = cls(**kwargs)
+    check = getattr(obj, 'validate', None)
+    if check is not None:
+        try:
+            check()
+        except ValueError as exc:
+            raise ParamError(f'{source}: {exc}') from None
+    return obj
+
+
+def to_flat(p: Any, prefix: str = '') -> dict[str, Any]:
+    """Frozen parameter object -> {dotted key: value}."""
+    out = {}
+    for f in dataclasses.fields(p):
+        v = getattr(p, f.name)
+        key = f'{prefix}{f.name}'
+        if dataclasses.is_dataclass(v):
+            out.update(to_flat(v, key + '.'))
+        else:
+            out[key] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def replace(p: Any, changes: Mapping[str, Any], source: str = 'replace()') -> Any:
+    """Copy of `p` with dotted keys changed, validated like a file."""
+    flat = to_flat(p)
+    for k in changes:
+        if k not in flat:
+            near = difflib.get_close_matches(k, flat.keys(), n=1)
+            raise ParamError(f"{source}: unknown key '{k}'" + (f"; did you mean '{near[0]}'?" if near else ''))
+    flat.update(changes)
+    return params_from_flat(flat, type(p), source=source)
+
+
+def _nest(flat: Mapping[str, Any]) -> dict:
+    root: dict = {}
+    for key, v in flat.items():
+        node = root
+        *parents, leaf = key.split('.')
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = v
+    return root
+
+
+def write_params(p: Any, path: str | os.PathLike, header: str = '',
+                 comments: Mapping[str, str] | None = None) -> None:
+    """Write `p` as a ROS 2 params file, atomically (a temp file renamed into place).
+
+    `comments` maps dotted keys to end-of-line comments (for example the source
+    of a fitted value); every other key gets its unit.
+    """
+    flat = to_flat(p)
+    schema: dict[str, ParamSpec] = specs(type(p))
+    comments = dict(comments or {})
+    lines = [f'# {ln}' if ln else '#' for ln in header.splitlines()]
+    lines += ['/**:', '  ros__parameters:']
+
+    def emit(tree: dict, indent: int, prefix: str) -> None:
+        for k, v in tree.items():
+            key = f'{prefix}{k}'
+            pad = '  ' * indent
+            if isinstance(v, dict):
+                lines.append(f'{pad}{k}:')
+                emit(v, indent + 1, key + '.')
+                continue
+            text = yaml.safe_dump(v, default_flow_style=True, width=10_000).strip()
+            if text.endswith('...'):
+                text = text[:-3].strip()
+            spec = schema.get(key)
+            note = comments.get(key) or (spec.unit if spec else '')
+            lines.append(f'{pad}{k}: {text}' + (f'  # {note}' if note else ''))
+
+    emit(_nest(flat), 2, '')
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.tmp')
+    try:
+        with os.fdopen(fd, 'w') as fh:
+            fh.write('\n'.join(lines) + '\n')
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise

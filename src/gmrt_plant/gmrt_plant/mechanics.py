@@ -1,0 +1,84 @@
+"""Four-inertia lumped mechanics of one axis (seed Table 2.4, eq 2.16, 3.11).
+
+States (eq 2.16 without I_a), SI units::
+
+    theta_m, omega_m   motor angle, speed          rad, rad/s  (motor side of the gearbox)
+    theta_g, omega_g   pinion (gearbox output)     rad, rad/s
+    theta_c, omega_c   controlled inertia (dish)   rad, rad/s  (axis angle; the encoder reads theta_c)
+    theta_uc, omega_uc uncontrolled inertia        rad, rad/s  (quadripod and feed)
+
+Inputs (N m): ``tau_m`` motor electromagnetic torque, ``tau_f`` friction
+torque at the motor (sign included), ``tau_w`` wind torque on the controlled
+inertia, ``tau_bl`` backlash offset added to the pinion/bull-gear mesh torque.
+Output ``delta_mesh`` (rad) is the mesh twist theta_g/N_s - theta_c.
+"""
+from __future__ import annotations
+
+import numpy as np
+import control as ct
+
+from gmrt_common.axis_params import MechanicsParams, MotorParams
+
+__all__ = ['STATES', 'INPUTS', 'mechanics_matrices', 'mechanics_block', 'motor_only_block']
+
+STATES = ('theta_m', 'omega_m', 'theta_g', 'omega_g', 'theta_c', 'omega_c', 'theta_uc', 'omega_uc')
+INPUTS = ('tau_m', 'tau_f', 'tau_w', 'tau_bl')
+
+
+def mechanics_matrices(mech: MechanicsParams, motor: MotorParams, mesh_engaged: bool = True
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of eq 3.11 with inputs `INPUTS`; `mesh_engaged=False` removes K_gp (backlash gap)."""
+    jm, bm = motor.J_m, motor.B_m
+    jg, jc, juc = mech.J_g, mech.J_c, mech.J_uc
+    bg, bc, buc = mech.B_g, mech.B_c, mech.B_uc
+    kmg, kad, n, ns = mech.K_mg, mech.K_ad, mech.N, mech.N_s
+    kgp = mech.K_gp if mesh_engaged else 0.0
+    A = np.zeros((8, 8))
+    A[0, 1] = 1.0
+    A[1, 0] = -kmg / (jm * n**2)
+    A[1, 1] = -bm / jm
+    A[1, 2] = kmg / (jm * n)
+    A[2, 3] = 1.0
+    A[3, 0] = kmg / (jg * n)
+    A[3, 2] = -(kmg + kgp / ns**2) / jg
+    A[3, 3] = -bg / jg
+    A[3, 4] = kgp / (jg * ns)
+    A[4, 5] = 1.0
+    A[5, 2] = kgp / (jc * ns)
+    A[5, 4] = -(kgp + kad) / jc
+    A[5, 5] = -(bc + buc) / jc
+    A[5, 6] = kad / jc
+    A[5, 7] = buc / jc
+    A[6, 7] = 1.0
+    A[7, 4] = kad / juc
+    A[7, 5] = buc / juc
+    A[7, 6] = -kad / juc
+    A[7, 7] = -buc / juc
+    B = np.zeros((8, 4))
+    B[1, 0] = 1.0 / jm          # tau_m
+    B[1, 1] = 1.0 / jm          # tau_f
+    B[5, 2] = 1.0 / jc          # tau_w on the controlled inertia
+    B[3, 3] = -1.0 / (jg * ns)  # tau_bl: mesh torque reacts on the pinion through N_s ...
+    B[5, 3] = 1.0 / jc          # ... and drives the controlled inertia
+    return A, B
+
+
+def mechanics_block(mech: MechanicsParams, motor: MotorParams, mesh_engaged: bool = True,
+                    name: str = 'mechanics') -> ct.StateSpace:
+    """The mechanics as a named python-control block; outputs are the states and delta_mesh."""
+    A, B = mechanics_matrices(mech, motor, mesh_engaged)
+    C = np.vstack([np.eye(8), np.zeros((1, 8))])
+    C[8, 2] = 1.0 / mech.N_s
+    C[8, 4] = -1.0
+    D = np.zeros((9, 4))
+    return ct.ss(A, B, C, D, states=list(STATES), inputs=list(INPUTS),
+                 outputs=list(STATES) + ['delta_mesh'], name=name)
+
+
+def motor_only_block(motor: MotorParams, name: str = 'mechanics') -> ct.StateSpace:
+    """The bare motor shaft (section 2.2 motor test): states theta_m, omega_m."""
+    A = np.array([[0.0, 1.0], [0.0, -motor.B_m / motor.J_m]])
+    B = np.zeros((2, 4))
+    B[1, 0] = B[1, 1] = 1.0 / motor.J_m
+    return ct.ss(A, B, np.eye(2), np.zeros((2, 4)), states=['theta_m', 'omega_m'],
+                 inputs=list(INPUTS), outputs=['theta_m', 'omega_m'], name=name)

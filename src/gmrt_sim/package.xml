@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gmrt_sim</name>
+  <version>0.1.0</version>
+  <description>Runners: the fast batch simulator of the full nonlinear hybrid axis, its reference integration, and the in-process graph runner.</description>
+  <maintainer email="servo@gmrt-servo.dev">gmrt-servo developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>gmrt_common</exec_depend>
+  <exec_depend>gmrt_plant</exec_depend>
+  <exec_depend>gmrt_velocity_loop</exec_depend>
+  <exec_depend>gmrt_position_loop</exec_depend>
+  <exec_depend>gmrt_lqg</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
