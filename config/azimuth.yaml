@@ -41,7 +41,7 @@
       reference_pot: 1.0 # 1, section 2.2.1: P1 at its normal setting (10 V = 2000 rpm)
       tacho_b_connected: true  # both tachos feed the card (section 2.2.1)
     position_loop:
-      G21: 0.12          # V/(deg s) on the x1024 error, T2.1 / eq 2.13
+      G21: 0.12          # DAC count/(deg s) on the x1024 error, T2.1 / eq 2.13 (output is a DAC code: README "Position loop")
       T21: 4.2           # s, T2.1
       T22: 0.0           # s, T2.1
       T23: 0.4           # s, T2.1

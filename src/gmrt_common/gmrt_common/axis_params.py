@@ -72,7 +72,7 @@ class VelocityLoopParams:
 class PositionLoopParams:
     """Servo-computer position loop: G2 (eq 2.12-2.13), bilinear at T."""
 
-    G21: float = param('V/(deg s)', 0.0, 1e6, 'compensator gain (applied to 1024 x error in deg)')
+    G21: float = param('count/(deg s)', 0.0, 1e6, 'compensator gain: DAC counts per second per scaled degree (1024 x error in deg)')
     T21: float = param('s', 0.0, 1e4, 'lead time constant')
     T22: float = param('s', 0.0, 1e4, 'second lead time constant')
     T23: float = param('s', 0.0, 1e4, 'lag time constant')

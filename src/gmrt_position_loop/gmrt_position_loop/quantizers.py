@@ -6,13 +6,17 @@ import math
 __all__ = ['dac', 'encoder', 'encoder_lsb']
 
 
-def dac(v: float, bits: int, v_range: float, quantize: bool = True) -> float:
-    """Bipolar DAC over +-v_range (V): clamp, then round to one of 2**bits codes."""
-    lsb = 2.0 * v_range / (1 << bits)
-    v = min(max(v, -v_range), v_range - lsb)
-    if not quantize:
-        return v
-    return round(v / lsb) * lsb
+def dac(code: float, bits: int, v_range: float, quantize: bool = True) -> float:
+    """Bipolar DAC: input code (counts, full scale +-2**(bits-1)) -> output volts over +-v_range.
+
+    The code is clamped to [-2**(bits-1), 2**(bits-1) - 1]; with `quantize` it is
+    rounded to a whole count first.
+    """
+    half = float(1 << (bits - 1))
+    if quantize:
+        code = round(code)
+    code = min(max(code, -half), half - 1.0)
+    return code * v_range / half
 
 
 def encoder_lsb(bits: int) -> float:

@@ -19,15 +19,15 @@ import itertools
 
 import control as ct
 import numpy as np
-import scipy.linalg
 
 from gmrt_common.axis_params import AxisParams
+from gmrt_common.discrete import discretize
 from gmrt_plant.mechanics import mechanics_block, motor_only_block
 from gmrt_plant.motor import armature_block
 from gmrt_velocity_loop.current_loop import mcc_block
 from gmrt_velocity_loop.velocity_loop import ct_card_block
 
-__all__ = ['INPUTS', 'OUTPUTS', 'analog_system', 'AnalogModel', 'mode_index', 'N_MODES', 'discretize']
+__all__ = ['INPUTS', 'OUTPUTS', 'analog_system', 'AnalogModel', 'mode_index', 'N_MODES']
 
 #: external inputs, in order: demand (V), friction torque, wind torque, backlash offset (N m), V_cmd hold (V)
 INPUTS = ('V_d', 'tau_f', 'tau_w', 'tau_bl', 'V_cmd_hold')
@@ -64,16 +64,6 @@ def analog_system(p: AxisParams, clamped: bool = False, saturated: bool = False,
         outlist=['omega_m', theta_c, 'I_a', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free', 'V_tacho', 'delta_mesh'],
         outputs=list(OUTPUTS), check_unused=False, name='analog')
     return sys
-
-
-def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: (expm(A h), integral_0^h expm(A t) dt B)."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * h
-    M[:n, n:] = B * h
-    E = scipy.linalg.expm(M)
-    return E[:n, :n], E[:n, n:]
 
 
 @dataclasses.dataclass

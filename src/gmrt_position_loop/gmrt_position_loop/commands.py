@@ -1,0 +1,178 @@
+"""Command sources: pointing references for the position loop and the seed's test
+signals at the velocity-loop test input.
+
+Every source is a small frozen object with ``__call__(t) -> value`` that also
+accepts numpy arrays of times; positions in rad, test signals in volts.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ['SIDEREAL_RATE', 'Hold', 'Step', 'Ramp', 'VelocityStep', 'LogSweep', 'Sine', 'Prbs',
+           'Zero', 'from_spec']
+
+#: 15 arcsec/s, the seed's tracking rate (LQTR programs), in rad/s
+SIDEREAL_RATE = 15.0 / 3600.0 * math.pi / 180.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Zero:
+    """No signal."""
+
+    def __call__(self, t):
+        return np.zeros_like(np.asarray(t, dtype=float)) if np.ndim(t) else 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Hold:
+    """Constant position (rad)."""
+
+    position: float = 0.0
+
+    def __call__(self, t):
+        return self.position + 0.0 * np.asarray(t, dtype=float) if np.ndim(t) else self.position
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """Position step of `amplitude` (rad) at `t0` (s) from `start` (rad)."""
+
+    amplitude: float
+    t0: float = 0.0
+    start: float = 0.0
+
+    def __call__(self, t):
+        return self.start + self.amplitude * (np.asarray(t, dtype=float) >= self.t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Ramp:
+    """Position ramp of `rate` (rad/s) starting at `t0` (s) from `start` (rad): sidereal tracking."""
+
+    rate: float = SIDEREAL_RATE
+    t0: float = 0.0
+    start: float = 0.0
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return self.start + self.rate * np.maximum(t - self.t0, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class VelocityStep:
+    """Step of `amplitude` (V) at the velocity-loop test input at `t0` (s)."""
+
+    amplitude: float
+    t0: float = 0.0
+
+    def __call__(self, t):
+        return self.amplitude * (np.asarray(t, dtype=float) >= self.t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class LogSweep:
+    """Logarithmic sine sweep of eq 2.21-2.22: f(t) = f0 beta^t, beta = (fT/f0)^(1/T).
+
+    `amplitude` (V) from `f0` to `fT` (Hz) over `T` (s), starting at `t0`; zero
+    outside [t0, t0 + T]. The phase is the integral of 2 pi f(t).
+    """
+
+    amplitude: float
+    f0: float
+    fT: float
+    T: float
+    t0: float = 0.0
+
+    @property
+    def beta(self) -> float:
+        return (self.fT / self.f0) ** (1.0 / self.T)
+
+    def frequency(self, t):
+        """Instantaneous frequency (Hz) at time t."""
+        return self.f0 * self.beta ** (np.asarray(t, dtype=float) - self.t0)
+
+    def __call__(self, t):
+        tau = np.asarray(t, dtype=float) - self.t0
+        lb = math.log(self.beta)
+        phase = 2.0 * math.pi * self.f0 * (np.exp(lb * tau) - 1.0) / lb
+        return np.where((tau >= 0.0) & (tau <= self.T), self.amplitude * np.sin(phase), 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sine:
+    """Single-frequency test sine: `amplitude` (V) at `frequency` (Hz) from `t0`."""
+
+    amplitude: float
+    frequency: float
+    t0: float = 0.0
+
+    def __call__(self, t):
+        tau = np.asarray(t, dtype=float) - self.t0
+        return np.where(tau >= 0.0, self.amplitude * np.sin(2.0 * math.pi * self.frequency * tau), 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Prbs:
+    """Pseudo-random binary sequence (maximal-length LFSR): +-`amplitude` (V), one bit per `bit_time` (s)."""
+
+    amplitude: float
+    bit_time: float
+    order: int = 9
+    t0: float = 0.0
+    seed: int = 1
+
+    _TAPS = {5: (5, 3), 6: (6, 5), 7: (7, 6), 8: (8, 6, 5, 4), 9: (9, 5), 10: (10, 7), 11: (11, 9),
+             12: (12, 11, 10, 4), 13: (13, 12, 11, 8), 14: (14, 13, 12, 2), 15: (15, 14)}
+
+    def bits(self) -> np.ndarray:
+        """One period of the sequence as +-1 (length 2**order - 1)."""
+        if self.order not in self._TAPS:
+            raise ValueError(f'Prbs.order must be one of {sorted(self._TAPS)}, got {self.order}')
+        taps = self._TAPS[self.order]
+        state = (self.seed % ((1 << self.order) - 1)) or 1
+        out = np.empty((1 << self.order) - 1)
+        for i in range(out.size):
+            bit = 0
+            for tap in taps:
+                bit ^= (state >> (tap - 1)) & 1
+            out[i] = 1.0 if state & 1 else -1.0
+            state = (state >> 1) | (bit << (self.order - 1))
+        return out
+
+    def __call__(self, t):
+        seq = self.bits()
+        tau = np.asarray(t, dtype=float) - self.t0
+        k = np.floor(np.maximum(tau, 0.0) / self.bit_time).astype(int) % seq.size
+        return np.where(tau >= 0.0, self.amplitude * seq[k], 0.0)
+
+
+_KINDS = {'zero': Zero, 'hold': Hold, 'step': Step, 'ramp': Ramp, 'velocity_step': VelocityStep,
+          'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs}
+
+
+def from_spec(spec: dict | None):
+    """Build a source from a mapping like ``{'kind': 'log_sweep', 'amplitude': 1.0, ...}``."""
+    if spec is None:
+        return Zero()
+    spec = dict(spec)
+    kind = spec.pop('kind', None)
+    if kind not in _KINDS:
+        raise ValueError(f"command kind {kind!r} is not one of {', '.join(_KINDS)}")
+    cls = _KINDS[kind]
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(spec) - names
+    if unknown:
+        raise ValueError(f"command {kind!r}: unknown field(s) {', '.join(sorted(unknown))}; "
+                         f"allowed: {', '.join(sorted(names))}")
+    try:
+        obj = cls(**spec)
+    except TypeError as exc:
+        raise ValueError(f'command {kind!r}: {exc}') from None
+    for f in dataclasses.fields(cls):
+        v = getattr(obj, f.name)
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f'command {kind!r}: field {f.name} is not finite ({v})')
+    return obj

@@ -1,0 +1,256 @@
+"""Fast batch simulator of the full nonlinear hybrid axis.
+
+Continuous part (counter-torque card, MCC PI + amplifier, armature,
+mechanics) discretised exactly at step h per mode (:mod:`gmrt_sim.analog`),
+stepped by the compiled kernel (:mod:`gmrt_common.kernel`) with friction,
+saturations and backlash; the digital controller (position loop or LQG)
+runs every T = 0.1 s in Python, with the DAC and the encoder between them.
+
+    sim = Simulator(load_params('config/azimuth.yaml'))
+    res = sim.run(Scenario(duration=600, reference=Ramp(), initial='tracking'))
+    res.signal('theta_c')
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_position_loop.commands import Hold, Zero
+from gmrt_position_loop.position_loop import PositionLoop
+from gmrt_position_loop.quantizers import encoder
+from gmrt_sim.analog import INPUTS, OUTPUTS, AnalogModel
+from gmrt_sim.effects import effective, v_cmd_limit
+from gmrt_common.kernel import Config, advance
+from gmrt_velocity_loop.current_loop import v5_limit
+
+__all__ = ['Scenario', 'Result', 'Simulator', 'ProgressFn']
+
+ProgressFn = Callable[[float], None]
+
+
+@dataclasses.dataclass
+class Scenario:
+    """What drives one run.
+
+    reference: position reference theta_ref(t) (rad) for the controller.
+    test_input: signal (V) at the velocity-loop test input, added after the DAC.
+    wind: wind torque tau_w(t) (N m) on the controlled inertia.
+    controller: 'position_loop', 'none' (DAC output held at 0: velocity-loop tests),
+        or an object with ``step(t, theta_ref, meas) -> volts`` (e.g. an LQG controller).
+    initial: 'rest' (everything zero, dish at theta0) or 'tracking' (steady state of a
+        ramp of reference.rate, the position loop in equilibrium).
+    record_every: period (s) of the recorded analog outputs (a multiple of h).
+    """
+
+    duration: float
+    reference: Callable = dataclasses.field(default_factory=Hold)
+    test_input: Callable = dataclasses.field(default_factory=Zero)
+    wind: Callable = dataclasses.field(default_factory=Zero)
+    controller: Any = 'position_loop'
+    initial: str = 'rest'
+    theta0: float = 0.0
+    record_every: float = 0.01
+
+
+@dataclasses.dataclass
+class Result:
+    """Recorded run. Analog outputs at `t` (s); controller ticks at `t_tick` (s)."""
+
+    t: np.ndarray
+    outputs: np.ndarray          # (len(t), len(OUTPUTS))
+    states: np.ndarray           # (len(t), n_states)
+    state_names: tuple[str, ...]
+    t_tick: np.ndarray
+    theta_ref: np.ndarray        # rad at ticks
+    encoder: np.ndarray          # rad at ticks
+    demand: np.ndarray           # V, DAC output at ticks
+    test_input: np.ndarray       # V at t
+    wind: np.ndarray             # N m at t
+
+    def signal(self, name: str) -> np.ndarray:
+        """An analog output (see gmrt_sim.analog.OUTPUTS) or a state by name, at `t`."""
+        if name in OUTPUTS:
+            return self.outputs[:, OUTPUTS.index(name)]
+        for i, s in enumerate(self.state_names):
+            if s == name or s.endswith('_' + name):
+                return self.states[:, i]
+        raise KeyError(f'no signal {name!r}; outputs: {", ".join(OUTPUTS)}; states: {", ".join(self.state_names)}')
+
+
+class Simulator:
+    """Batch simulator of one axis for a parameter set."""
+
+    def __init__(self, p: AxisParams, h: float | None = None):
+        self.params = p
+        self.p = effective(p)
+        self.model = AnalogModel.build(self.p, h)
+        self.h = self.model.h
+        self.cfg = self._config()
+        self._iu = {name: INPUTS.index(name) for name in INPUTS}
+        m = self.model
+        self._ix = {name: m.state_index(name) for name in ('omega_m', 'I_a', 'z', 'w')}
+
+    # ------------------------------------------------------------------ setup
+    def _config(self) -> Config:
+        p, m = self.p, self.model
+        cfg = Config()
+        e = p.effects
+        if e.coulomb_friction.enabled and (e.coulomb_friction.T_c > 0 or e.coulomb_friction.T_s > 0):
+            cfg.friction(e.coulomb_friction.T_c, e.coulomb_friction.T_s, m.state_index('omega_m'),
+                         INPUTS.index('tau_f'))
+        cfg.clamp(v_cmd_limit(p), OUTPUTS.index('V_cmd_free'), INPUTS.index('V_cmd_hold'))
+        cfg.saturation(v5_limit(p.current_loop), m.state_index('v5'), OUTPUTS.index('dv5_free'))
+        if e.backlash.enabled and e.backlash.width > 0 and p.sim.load == 'antenna':
+            cfg.backlash(e.backlash.width, p.mechanics.K_gp, OUTPUTS.index('delta_mesh'),
+                         INPUTS.index('tau_bl'))
+        return cfg
+
+    @property
+    def T(self) -> float:
+        return self.p.position_loop.T
+
+    def steps_per_tick(self) -> int:
+        n = self.T / self.h
+        if abs(n - round(n)) > 1e-6:
+            raise ValueError(f'position_loop.T ({self.T}) must be a whole multiple of sim.h ({self.h})')
+        return int(round(n))
+
+    def tracking_state(self, rate: float, theta0: float, tau_w: float = 0.0) -> tuple[np.ndarray, float]:
+        """Steady state of the analog part moving at dish rate `rate` (rad/s) with theta_c = theta0.
+
+        Returns (x, V_d): the state and the demand (V) that holds it.
+        """
+        p, m = self.p, self.model
+        A, B = m.A[0], m.B[0]
+        n = A.shape[0]
+        xdot = np.zeros(n)
+        if p.sim.load == 'antenna':
+            mech = p.mechanics
+            rates = {'theta_m': rate * mech.N * mech.N_s, 'theta_g': rate * mech.N_s,
+                     'theta_c': rate, 'theta_uc': rate}
+            anchor = 'theta_c'
+        else:
+            rates = {'theta_m': rate}
+            anchor = 'theta_m'
+        for name, r in rates.items():
+            xdot[m.state_index(name)] = r
+        u = np.zeros(len(INPUTS))
+        u[INPUTS.index('tau_w')] = tau_w
+        fr = p.effects.coulomb_friction
+        if fr.enabled and rate != 0.0:
+            u[INPUTS.index('tau_f')] = -fr.T_c * math.copysign(1.0, rate)
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = A
+        M[:n, n] = B[:, INPUTS.index('V_d')]
+        M[n, m.state_index(anchor)] = 1.0
+        rhs = np.concatenate([xdot - B @ u, [theta0]])
+        sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
+        return sol[:n], float(sol[n])
+
+    # -------------------------------------------------------------------- run
+    def run(self, sc: Scenario, progress: ProgressFn | None = None) -> Result:
+        p, m = self.p, self.model
+        h = self.h
+        nt = self.steps_per_tick()
+        n_ticks = int(math.ceil(sc.duration / self.T - 1e-9))
+        n_steps = n_ticks * nt
+        rec = max(1, int(round(sc.record_every / h)))
+        if nt % rec:
+            raise ValueError(f'record_every ({sc.record_every} s) must divide position_loop.T ({self.T} s)')
+        rows_per_tick = nt // rec
+
+        t_fine = np.arange(1, n_steps + 1) * h          # time at the END of each step
+        t_start = t_fine - h                             # input held over [t_start, t_fine)
+        test = np.asarray(sc.test_input(t_start), dtype=float) * np.ones(n_steps)
+        wind = np.asarray(sc.wind(t_start), dtype=float) * np.ones(n_steps)
+
+        q = p.effects.quantization
+        ss = p.effects.speed_saturation
+        dl = p.effects.delay
+        d_steps = int(round(dl.seconds / h)) if dl.enabled else 0
+        demand_hist = np.zeros(n_steps + 1)
+
+        ctrl = self._controller(sc.controller)
+        x = np.zeros(m.A.shape[1])
+        i_theta = m.state_index('theta_c' if p.sim.load == 'antenna' else 'theta_m')
+        if sc.initial == 'tracking':
+            rate = getattr(sc.reference, 'rate', 0.0)
+            x, vd0 = self.tracking_state(rate, sc.theta0 if not hasattr(sc.reference, 'start')
+                                         else sc.reference(0.0), float(sc.wind(0.0)))
+            if ctrl is not None and hasattr(ctrl, 'reset_from'):
+                th = float(x[i_theta])
+                ctrl.reset_from(0.0, float(sc.reference(0.0)), self._meas(x, th, q), vd0)
+        elif sc.initial == 'rest':
+            x[i_theta] = sc.theta0
+            if p.sim.load == 'antenna':
+                for name, ratio in (('theta_g', p.mechanics.N_s), ('theta_m', p.mechanics.N * p.mechanics.N_s),
+                                    ('theta_uc', 1.0)):
+                    x[m.state_index(name)] = sc.theta0 * ratio
+        else:
+            raise ValueError(f"Scenario.initial must be 'rest' or 'tracking', got {sc.initial!r}")
+
+        outputs = np.zeros((n_ticks * rows_per_tick, len(OUTPUTS)))
+        states = np.zeros((n_ticks * rows_per_tick, x.size))
+        t_tick = np.arange(n_ticks) * self.T
+        theta_ref = np.asarray(sc.reference(t_tick), dtype=float) * np.ones(n_ticks)
+        enc = np.zeros(n_ticks)
+        dem = np.zeros(n_ticks)
+        u_ext = np.zeros((nt, len(INPUTS)))
+        y_buf = np.zeros((rows_per_tick, len(OUTPUTS)))
+        mode_buf = np.zeros(nt, dtype=np.int64)
+        x_rec = np.zeros((rows_per_tick, x.size))
+        iu_vd, iu_w = self._iu['V_d'], self._iu['tau_w']
+        cfg, idx = self.cfg.cfg, self.cfg.idx
+        Phi, Gam, C, D = m.Phi, m.Gam, m.C, m.D
+        vmax = ss.V_max
+
+        for j in range(n_ticks):
+            th = float(x[i_theta])
+            enc[j] = encoder(th, q.encoder_bits, q.enabled)
+            if ctrl is None:
+                vd = 0.0
+            else:
+                vd = float(ctrl.step(t_tick[j], theta_ref[j], self._meas(x, enc[j], q)))
+            dem[j] = vd
+            k0 = j * nt
+            total = vd + test[k0:k0 + nt]
+            if ss.enabled:
+                np.clip(total, -vmax, vmax, out=total)
+            demand_hist[k0 + 1:k0 + nt + 1] = total
+            lo = k0 + 1 - d_steps
+            src = demand_hist[max(lo, 0):lo + nt] if lo + nt > 0 else np.zeros(0)
+            u_ext[:, iu_vd] = 0.0
+            u_ext[nt - src.size:, iu_vd] = src
+            u_ext[:, iu_w] = wind[k0:k0 + nt]
+            advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_buf, x_rec, rec, mode_buf)
+            outputs[j * rows_per_tick:(j + 1) * rows_per_tick] = y_buf
+            states[j * rows_per_tick:(j + 1) * rows_per_tick] = x_rec
+            if progress is not None and (j % 50 == 0 or j == n_ticks - 1):
+                progress((j + 1) / n_ticks)
+
+        t_rec = (np.arange(n_ticks * rows_per_tick) + 1) * rec * h
+        return Result(t=t_rec, outputs=outputs, states=states, state_names=m.states, t_tick=t_tick,
+                      theta_ref=theta_ref, encoder=enc, demand=dem,
+                      test_input=test[rec - 1::rec].copy(), wind=wind[rec - 1::rec].copy())
+
+    def _controller(self, spec):
+        if spec is None or spec == 'none':
+            return None
+        if spec == 'position_loop':
+            return PositionLoop(self.p)
+        if isinstance(spec, str):
+            raise ValueError(f"Scenario.controller must be 'position_loop', 'none' or a controller object, got {spec!r}")
+        return spec
+
+    def _meas(self, x: np.ndarray, enc: float, q) -> dict:
+        """What the controller may measure at a tick."""
+        ix = self._ix
+        return {'encoder': enc,
+                'tacho': self.p.motor.k_tacho * float(x[ix['omega_m']]),
+                'I_a': float(x[ix['I_a']]),
+                'z': float(x[ix['z']]),
+                'w': float(x[ix['w']])}
