@@ -1,0 +1,59 @@
+"""The ``gmrt`` command: a dispatcher table of subcommands, imported lazily.
+
+Each entry maps a command (one or two words) to ``module:function``; the
+function takes the remaining argv and returns an exit code.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    # command: (module:function, one-line help)
+    'run': ('gmrt_analysis.main_job:main', 'the main job of `make run`: simulate, summarise, write the reports'),
+    'report chapter2': ('gmrt_analysis.chapter2:main', "reproduce the seed's chapter 2 (figures + summary.json)"),
+    'report chapter3': ('gmrt_lqg.report:main', "reproduce the seed's chapter 3 (optimal controllers)"),
+    'calibrate current-loop': ('gmrt_analysis.calibrate:main', 'solve L_a and the loop-gain factor for the 333 Hz current loop'),
+    'bench sim': ('gmrt_analysis.bench_sim:main', 'batch simulator speed and accuracy against a reference integration'),
+    'bench graph': ('gmrt_bringup.bench:main', 'node-graph lockstep speed and real-time deadline misses'),
+    'design': ('gmrt_lqg.cli:main', 'design LQR / LQ tracker / estimator / LQG / LQI and print gains'),
+    'compare-controllers': ('gmrt_lqg.compare:main', 'classical loop vs LQG vs LQG with integral action'),
+    'up': ('gmrt_bringup.up:main', 'start a scenario as a graph of node processes (a launch file)'),
+    'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
+    'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
+    'doctor': ('gmrt_analysis.doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
+    'doctor-bench': ('gmrt_analysis.doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
+}
+
+
+def _usage() -> str:
+    width = max(len(k) for k in COMMANDS)
+    lines = ['usage: gmrt COMMAND [ARGS...]   (gmrt COMMAND --help for its options)', '', 'commands:']
+    lines += [f'  {k:<{width}}  {v[1]}' for k, v in COMMANDS.items()]
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ('-h', '--help', 'help'):
+        print(_usage())
+        return 0
+    for n in (2, 1):
+        key = ' '.join(argv[:n])
+        if len(argv) >= n and key in COMMANDS:
+            target, _ = COMMANDS[key]
+            mod_name, func = target.split(':')
+            try:
+                mod = importlib.import_module(mod_name)
+            except ModuleNotFoundError as exc:
+                if exc.name and mod_name.startswith(exc.name):
+                    print(f'gmrt {key}: not available in this build ({exc.name} is missing)', file=sys.stderr)
+                    return 2
+                raise
+            return int(getattr(mod, func)(argv[n:]) or 0)
+    print(f'gmrt: unknown command {" ".join(argv[:2])!r}\n\n{_usage()}', file=sys.stderr)
+    return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
