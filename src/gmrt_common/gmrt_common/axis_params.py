@@ -207,3 +207,35 @@ class AxisParams:
     effects: EffectsParams
     design: DesignParams
     sim: SimParams
+    lqg: LqgParams
+
+
+@dataclasses.dataclass(frozen=True)
+class LqgParams:
+    """Chapter 3 optimal controllers on the eq 3.16 design model (gmrt_lqg).
+
+    Diagonal weights are listed over the states x1..x10 of eq 3.16 (theta_m, omega_m,
+    theta_g, omega_g, theta_c, omega_c, theta_uc, omega_uc, z, w) or over the three
+    measurements (omega_m, theta_c, z); each in the unit squared of its signal.
+    """
+
+    lqr_Q: tuple[float, ...] = param('1/state^2', 0.0, 1e20, 'LQR state weight, diagonal of Q (eq 3.26)', length=10)
+    lqr_R: float = param('1/V^2', 1e-12, 1e12, 'LQR weight on the velocity demand (eq 3.27)')
+    lqr_offset: float = param('rad', -0.1, 0.1, 'initial dish offset of the LQR response (Fig 3.2-3.3)')
+    tracker_Q1: tuple[float, ...] = param('1/state^2', 0.0, 1e20,
+                                          'LQTR weight on the fictitious output (I - L C) x, diagonal of Q1 (eq 3.52)',
+                                          length=10)
+    tracker_Q2: float = param('1/rad^2', 0.0, 1e20, 'LQTR weight on the dish position error (eq 3.53)')
+    tracker_R: float = param('1/V^2', 1e-12, 1e12, 'LQTR weight on the velocity demand (eq 3.54)')
+    ramp_rate: float = param('rad/s', 0.0, 0.1, 'rate of the ramp reference model (eq 3.30-3.32)')
+    estimator_Q: tuple[float, ...] = param('state^2/s', 0.0, 1e20,
+                                           'estimator process-noise intensity, diagonal (eq 3.69)', length=10)
+    estimator_R: tuple[float, ...] = param('signal^2 s', 1e-20, 1e20,
+                                           'estimator measurement-noise intensity of omega_m, theta_c, z (eq 3.70)',
+                                           length=3)
+    estimator_model: str = param('', doc="closed_loop: Ke designed on (A + B K1)' as the third program; "
+                                         "plant: the Kalman filter of the plant A", choices=('closed_loop', 'plant'))
+    integral_Q: float = param('1/(rad s)^2', 0.0, 1e20, 'LQI weight on the integral of the dish position error')
+    integral_action: bool = param('', doc='the discrete controller integrates the position error (LQI gains)')
+    rate: float = param('Hz', 1.0, 1000.0, 'sample rate of the discrete LQG controller')
+    transfer_time: float = param('s', 0.0, 100.0, 'bumpless transfer: decay time of the take-over offset')
