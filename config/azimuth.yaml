@@ -8,7 +8,7 @@
     axis: azimuth
     motor:
       R_m: 1.828         # ohm, T2.2 (measured)
-      L_a: 0.003         # H, CALIBRATED: never given; with current_loop.forward_gain, solved for the 333 Hz closed current loop (T2.5) at 60 deg phase margin: `gmrt calibrate current-loop`
+      L_a: 0.002973      # H, CALIBRATED: never given; with current_loop.forward_gain, solved for the 333 Hz closed current loop (T2.5) at 60 deg phase margin: `gmrt calibrate current-loop`
       K_b: 0.07811       # V/(rad/s), T2.2 (measured back-EMF constant)
       K_t: 0.5           # N m/A, section 3.3.2 (20 N m gearbox torque at 40 A); the programs use 0.56 (config/seed/), which gives a 2.94 Hz velocity loop instead of 2.68
       J_m: 0.066768      # kg m^2, T2.4 (motor and gearbox)
@@ -23,7 +23,7 @@
       k_ref: 0.4         # V/V, section 2.2.1 (POT 24 scales 10 V to 4 V)
       R_shunt: 0.005     # ohm, section 2.2.1
       K_amp: 12.5        # V/V, section 2.2.1 (0-12 V -> 0-150 V)
-      forward_gain: 12.27  # 1, CALIBRATED with motor.L_a: the printed chain has a mid-band loop gain of 0.33 and a 2 Hz closed loop for every L_a; see README "Current loop"
+      forward_gain: 12.16  # 1, CALIBRATED with motor.L_a: the printed chain has a mid-band loop gain of 0.33 and a 2 Hz closed loop for every L_a; see README "Current loop"
       E_max: 150.0       # V, section 2.2.1 (amplifier output 0-150 V)
     velocity_loop:
       R1: 24000.0        # ohm, T2.3

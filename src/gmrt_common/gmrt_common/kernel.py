@@ -174,6 +174,13 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
             u[u_f] = tau
         for i in range(nx):
             x[i] = xn[i]
+        if sat:
+            # the op-amp output cannot pass its rail within a step either
+            lim5 = cfg[C_V5_LIM]
+            if x[i_v5] > lim5:
+                x[i_v5] = lim5
+            elif x[i_v5] < -lim5:
+                x[i_v5] = -lim5
         mode_out[k] = m
         if out_every > 0 and (k + 1) % out_every == 0:
             Cm = C[m]

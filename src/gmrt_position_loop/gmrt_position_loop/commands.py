@@ -132,14 +132,17 @@ class Prbs:
         if self.order not in self._TAPS:
             raise ValueError(f'Prbs.order must be one of {sorted(self._TAPS)}, got {self.order}')
         taps = self._TAPS[self.order]
-        state = (self.seed % ((1 << self.order) - 1)) or 1
-        out = np.empty((1 << self.order) - 1)
-        for i in range(out.size):
+        n = self.order
+        mask = (1 << n) - 1
+        state = (self.seed % mask) or 1
+        out = np.empty(mask)
+        for i in range(mask):
+            # Fibonacci LFSR: feedback = XOR of the tapped bits (bit 1 = least significant)
             bit = 0
             for tap in taps:
                 bit ^= (state >> (tap - 1)) & 1
-            out[i] = 1.0 if state & 1 else -1.0
-            state = (state >> 1) | (bit << (self.order - 1))
+            out[i] = 1.0 if (state >> (n - 1)) & 1 else -1.0
+            state = ((state << 1) | bit) & mask
         return out
 
     def __call__(self, t):

@@ -41,8 +41,12 @@ def mode_index(clamped: bool, saturated: bool, gap: bool) -> int:
 
 
 def analog_system(p: AxisParams, clamped: bool = False, saturated: bool = False,
-                  gap: bool = False) -> ct.StateSpace:
-    """Interconnected analog system of one mode; inputs `INPUTS`, outputs `OUTPUTS`."""
+                  gap: bool = False, open_tacho: bool = False) -> ct.StateSpace:
+    """Interconnected analog system of one mode; inputs `INPUTS`, outputs `OUTPUTS`.
+
+    With `open_tacho` the card's tacho input is cut from the tacho and becomes an
+    extra last input ``V_tacho_fb`` (V): the open velocity loop, for Bode plots.
+    """
     if p.sim.motors != 'equivalent':
         raise NotImplementedError("sim.motors: 'pair' is not available in the batch simulator yet; "
                                   "use 'equivalent'")
@@ -56,11 +60,17 @@ def analog_system(p: AxisParams, clamped: bool = False, saturated: bool = False,
     arm = armature_block(p.motor)
     mcc = mcc_block(p.current_loop, saturated=saturated)
     card = ct_card_block(p.velocity_loop, clamped=clamped)
+    inputs = list(INPUTS)
+    if open_tacho:
+        card = ct.ss(card.A, card.B, card.C, card.D, states=list(card.state_labels),
+                     inputs=['V_d', 'V_tacho_fb', 'V_cmd_hold'], outputs=list(card.output_labels),
+                     name='ct_card')
+        inputs.append('V_tacho_fb')
     tacho = ct.ss([], [], [], [[p.motor.k_tacho]], inputs=['omega_m'], outputs=['V_tacho'], name='tacho')
     theta_c = 'theta_c' if p.sim.load == 'antenna' else 'theta_m'
     sys = ct.interconnect(
         [mech, arm, mcc, card, tacho],
-        inplist=list(INPUTS), inputs=list(INPUTS),
+        inplist=inputs, inputs=inputs,
         outlist=['omega_m', theta_c, 'I_a', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free', 'V_tacho', 'delta_mesh'],
         outputs=list(OUTPUTS), check_unused=False, name='analog')
     return sys

@@ -204,8 +204,6 @@ class Simulator:
         mode_buf = np.zeros(nt, dtype=np.int64)
         x_rec = np.zeros((rows_per_tick, x.size))
         iu_vd, iu_w = self._iu['V_d'], self._iu['tau_w']
-        cfg, idx = self.cfg.cfg, self.cfg.idx
-        Phi, Gam, C, D = m.Phi, m.Gam, m.C, m.D
         vmax = ss.V_max
 
         for j in range(n_ticks):
@@ -226,7 +224,7 @@ class Simulator:
             u_ext[:, iu_vd] = 0.0
             u_ext[nt - src.size:, iu_vd] = src
             u_ext[:, iu_w] = wind[k0:k0 + nt]
-            advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_buf, x_rec, rec, mode_buf)
+            self._advance(x, u_ext, y_buf, x_rec, rec, mode_buf)
             outputs[j * rows_per_tick:(j + 1) * rows_per_tick] = y_buf
             states[j * rows_per_tick:(j + 1) * rows_per_tick] = x_rec
             if progress is not None and (j % 50 == 0 or j == n_ticks - 1):
@@ -236,6 +234,11 @@ class Simulator:
         return Result(t=t_rec, outputs=outputs, states=states, state_names=m.states, t_tick=t_tick,
                       theta_ref=theta_ref, encoder=enc, demand=dem,
                       test_input=test[rec - 1::rec].copy(), wind=wind[rec - 1::rec].copy())
+
+    def _advance(self, x, u_ext, y_buf, x_rec, rec, mode_buf) -> None:
+        """Advance `x` in place over the rows of `u_ext` (one controller interval)."""
+        m = self.model
+        advance(x, u_ext, m.Phi, m.Gam, m.C, m.D, self.cfg.cfg, self.cfg.idx, y_buf, x_rec, rec, mode_buf)
 
     def _controller(self, spec):
         if spec is None or spec == 'none':

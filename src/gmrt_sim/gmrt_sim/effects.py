@@ -24,7 +24,8 @@ def current_loop_bandwidth(p: AxisParams, f_max: float = 5000.0) -> float:
     from gmrt_sim.analog import INPUTS, OUTPUTS, analog_system
     sys = analog_system(p, clamped=True)
     f = np.logspace(-1, np.log10(f_max), 1500)
-    H = sys.frequency_response(2 * np.pi * f).complex[OUTPUTS.index('I_a'), INPUTS.index('V_cmd_hold'), :]
+    H = np.asarray(sys.frequency_response(2 * np.pi * f, squeeze=False).complex)
+    H = H[OUTPUTS.index('I_a'), INPUTS.index('V_cmd_hold'), :]
     m = np.abs(H)
     above = np.nonzero(m >= dc_gain(p.current_loop) / np.sqrt(2.0))[0]
     if above.size == 0:
@@ -45,7 +46,7 @@ def with_current_loop_bandwidth(p: AxisParams, bandwidth_hz: float) -> AxisParam
     def err(log_g):
         q = replace(p, {'current_loop.forward_gain': float(np.exp(log_g))})
         return np.log(current_loop_bandwidth(q)) - np.log(bandwidth_hz)
-    lo, hi = np.log(1e-3), np.log(1e4)
+    lo, hi = np.log(1.0001e-3), np.log(0.9999e4)  # inside the parameter's range
     if err(lo) > 0 or err(hi) < 0:
         raise ValueError(f'effects.current_loop_bandwidth.bandwidth_hz = {bandwidth_hz} Hz cannot be '
                          f'reached by this current loop (range {current_loop_bandwidth(replace(p, {"current_loop.forward_gain": 1e-3})):.3g}'

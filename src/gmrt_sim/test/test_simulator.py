@@ -1,0 +1,142 @@
+"""The hybrid simulator: kernel exactness, friction, limits, the reference integration."""
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from gmrt_common.kernel import Config, advance
+from gmrt_common.params import replace
+from gmrt_position_loop.commands import Ramp, Step, VelocityStep
+from gmrt_sim.analog import INPUTS, OUTPUTS, AnalogModel, analog_system
+from gmrt_sim.batch import Scenario, Simulator
+from gmrt_sim.reference import ReferenceSimulator
+
+ARCSEC = 180 / math.pi * 3600
+
+
+def test_kernel_is_exact_for_the_linear_mode(azimuth):
+    m = AnalogModel.build(azimuth)
+    n = 400
+    u = np.zeros((n, len(INPUTS)))
+    u[:, 0] = 0.3
+    x = np.zeros(m.A.shape[1])
+    y = np.zeros((1, len(OUTPUTS)))
+    xs = np.zeros((1, x.size))
+    advance(x, u, m.Phi, m.Gam, m.C, m.D, Config().cfg, Config().idx, y, xs, n, np.zeros(n, dtype=np.int64))
+    # exact solution of x' = A x + B u from 0 over n h with constant u
+    A, B = m.A[0], m.B[0]
+    M = np.zeros((A.shape[0] + 1, A.shape[0] + 1))
+    M[:-1, :-1], M[:-1, -1] = A, B @ u[0]
+    xe = scipy.linalg.expm(M * n * m.h)[:-1, -1]
+    np.testing.assert_allclose(x, xe, rtol=1e-8, atol=1e-12)
+
+
+def test_compiled_and_python_kernels_agree(azimuth):
+    from gmrt_common import kernel
+    if not kernel.HAVE_NUMBA:
+        pytest.skip('numba not installed')
+    sim = Simulator(azimuth)
+    m = sim.model
+    n = 2000
+    u = np.zeros((n, len(INPUTS)))
+    u[:, 0] = 1.0
+    outs = []
+    for fn in (kernel.advance, kernel.advance.py_func):
+        x = np.zeros(m.A.shape[1])
+        y = np.zeros((n // 10, len(OUTPUTS)))
+        xs = np.zeros((n // 10, x.size))
+        fn(x, u, m.Phi, m.Gam, m.C, m.D, sim.cfg.cfg, sim.cfg.idx, y, xs, 10, np.zeros(n, dtype=np.int64))
+        outs.append(y)
+    np.testing.assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12)
+
+
+def test_stiction_holds_a_motor_at_rest(azimuth):
+    """A demand whose torque stays under T_s leaves the motor-only shaft exactly at rest."""
+    p = replace(azimuth, {'sim.load': 'motor_only'})
+    sim = Simulator(p)
+    # 2 mV demand -> current well below T_s / K_t = 2.3 A
+    r = sim.run(Scenario(duration=1.0, test_input=VelocityStep(0.002), controller='none', record_every=0.01))
+    assert np.abs(r.signal('omega_m')).max() < 1e-12
+    assert np.abs(r.signal('I_a')).max() < p.effects.coulomb_friction.T_s / p.motor.K_t
+    r = sim.run(Scenario(duration=1.0, test_input=VelocityStep(0.5), controller='none', record_every=0.01))
+    assert r.signal('omega_m')[-1] > 5.0
+
+
+def test_current_limit_is_enforced(azimuth):
+    sim = Simulator(azimuth)
+    r = sim.run(Scenario(duration=1.0, test_input=VelocityStep(10.0), controller='none', record_every=0.0005))
+    assert np.abs(r.signal('I_a')).max() == pytest.approx(80.0, rel=0.03)   # the current loop holds the limit
+    assert np.abs(r.signal('E_a')).max() <= azimuth.current_loop.E_max + 1e-9
+    low = Simulator(replace(azimuth, {'effects.current_saturation.I_max': 60.0}))
+    r2 = low.run(Scenario(duration=1.0, test_input=VelocityStep(10.0), controller='none', record_every=0.0005))
+    assert np.abs(r2.signal('I_a')).max() == pytest.approx(60.0, rel=0.03)
+    off = Simulator(replace(azimuth, {'effects.current_saturation.enabled': False}))
+    r3 = off.run(Scenario(duration=1.0, test_input=VelocityStep(10.0), controller='none', record_every=0.0005))
+    assert np.abs(r3.signal('I_a')).max() > 80.5   # then only the op-amp rail and the 150 V amplifier limit
+
+
+def test_speed_saturation_limits_the_demand(azimuth):
+    sim = Simulator(azimuth)
+    r = sim.run(Scenario(duration=6.0, test_input=VelocityStep(15.0), controller='none', record_every=0.01))
+    assert r.signal('omega_m')[-1] < azimuth.limits.speed_max * 1.01
+
+
+def test_delay_shifts_the_response(azimuth):
+    d = 0.05
+    a = Simulator(azimuth).run(Scenario(duration=1.0, test_input=VelocityStep(1.0, t0=0.1), controller='none',
+                                        record_every=0.001))
+    b = Simulator(replace(azimuth, {'effects.delay.enabled': True, 'effects.delay.seconds': d})).run(
+        Scenario(duration=1.0, test_input=VelocityStep(1.0, t0=0.1), controller='none', record_every=0.001))
+    k = int(round(d / 0.001))
+    np.testing.assert_allclose(b.signal('omega_m')[k:], a.signal('omega_m')[:-k], atol=1e-9)
+
+
+def test_backlash_changes_the_reversal(azimuth):
+    from gmrt_position_loop.commands import Sine
+    q = replace(azimuth, {'effects.backlash.enabled': True, 'effects.backlash.width': 2e-4})
+    sc = Scenario(duration=4.0, test_input=Sine(1.0, 0.5), controller='none', record_every=0.001)
+    a = Simulator(azimuth).run(sc)
+    b = Simulator(q).run(sc)
+    gap = np.abs(b.signal('delta_mesh')) < 1e-4
+    assert gap.any() and not (np.abs(a.signal('delta_mesh')) < 1e-12).all()
+    assert np.abs(b.signal('theta_c') - a.signal('theta_c')).max() > 1e-5
+
+
+def test_reference_integration_agrees_on_tracking(azimuth):
+    sc = Scenario(duration=20.0, reference=Ramp(), initial='tracking', record_every=0.1)
+    a = Simulator(azimuth).run(sc)
+    b = ReferenceSimulator(azimuth).run(sc)
+    assert np.abs(a.signal('theta_c') - b.signal('theta_c')).max() * ARCSEC < 1e-3
+    assert np.array_equal(a.encoder, b.encoder)
+
+
+def test_tracking_initial_state_is_steady(azimuth):
+    p = replace(azimuth, {'effects.quantization.enabled': False})
+    r = Simulator(p).run(Scenario(duration=10.0, reference=Ramp(), initial='tracking', record_every=0.1))
+    e = (Ramp()(r.t) - r.signal('theta_c')) * ARCSEC
+    assert np.abs(e).max() < 1e-3
+
+
+def test_step_runs_are_deterministic(azimuth):
+    sc = Scenario(duration=5.0, reference=Step(math.radians(0.5)))
+    a = Simulator(azimuth).run(sc)
+    b = Simulator(azimuth).run(sc)
+    assert np.array_equal(a.outputs, b.outputs)
+
+
+def test_current_loop_bandwidth_effect(azimuth):
+    from gmrt_sim.effects import current_loop_bandwidth, effective
+    q = replace(azimuth, {'effects.current_loop_bandwidth.enabled': True,
+                          'effects.current_loop_bandwidth.bandwidth_hz': 10.0})
+    assert current_loop_bandwidth(effective(q)) == pytest.approx(10.0, rel=1e-3)
+    q = replace(q, {'effects.current_loop_bandwidth.bandwidth_hz': 1000.0})
+    assert current_loop_bandwidth(effective(q)) == pytest.approx(1000.0, rel=1e-3)
+
+
+def test_analog_system_is_stable_in_every_mode(azimuth):
+    for clamped in (False, True):
+        for saturated in (False, True):
+            s = analog_system(azimuth, clamped, saturated)
+            ev = np.linalg.eigvals(s.A)
+            assert np.all(ev.real < 1e-9), (clamped, saturated)
