@@ -7,6 +7,7 @@ import control as ct
 import numpy as np
 
 from gmrt_common.axis_params import AxisParams
+from gmrt_common.params import replace
 from gmrt_analysis.freqresp import Margins, crossover_margins, first_crossing, rolloff_bandwidth
 from gmrt_plant.mechanics import mechanics_block, motor_only_block
 from gmrt_plant.motor import armature_block
@@ -45,9 +46,15 @@ def armature_admittance(p: AxisParams, f: np.ndarray) -> np.ndarray:
     return _fr(sys, 'I_a', 'E_a', f)
 
 
+def _linear_view(p: AxisParams) -> AxisParams:
+    """Frequency responses use the equivalent motor: the pair is built to equal it in the linear regime."""
+    p = effective(p)
+    return replace(p, {'sim.motors': 'equivalent'}) if p.sim.motors == 'pair' else p
+
+
 def current_loop(p: AxisParams, f: np.ndarray | None = None) -> LoopResponse:
     """MCC current loop: open loop broken at the shunt feedback; closed loop V_cmd -> I_a (A/V)."""
-    p = effective(p)
+    p = _linear_view(p)
     f = np.logspace(-1, np.log10(5000.0), 1200) if f is None else f
     cl = p.current_loop
     Y = armature_admittance(p, f)
@@ -65,7 +72,7 @@ def velocity_loop(p: AxisParams, f: np.ndarray | None = None) -> LoopResponse:
 
     `plant` is the uncompensated path current command (V) -> tacho (V) with the current loop closed.
     """
-    p = effective(p)
+    p = _linear_view(p)
     f = np.logspace(-2, 2, 2000) if f is None else f
     op = analog_system(p, open_tacho=True)
     L = -_fr(op, 'V_tacho', 'V_tacho_fb', f)

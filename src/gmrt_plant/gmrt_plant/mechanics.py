@@ -82,3 +82,60 @@ def motor_only_block(motor: MotorParams, name: str = 'mechanics') -> ct.StateSpa
     B[1, 0] = B[1, 1] = 1.0 / motor.J_m
     return ct.ss(A, B, np.eye(2), np.zeros((2, 4)), states=['theta_m', 'omega_m'],
                  inputs=list(INPUTS), outputs=['theta_m', 'omega_m'], name=name)
+
+
+PAIR_STATES = ('theta_m_a', 'omega_m_a', 'theta_g_a', 'omega_g_a', 'theta_m_b', 'omega_m_b', 'theta_g_b',
+               'omega_g_b', 'theta_c', 'omega_c', 'theta_uc', 'omega_uc')
+PAIR_INPUTS = ('tau_m_a', 'tau_m_b', 'tau_f_a', 'tau_f_b', 'tau_w', 'tau_bl_a', 'tau_bl_b')
+
+
+def mechanics_pair_block(mech: MechanicsParams, motor: MotorParams, engaged_a: bool = True,
+                         engaged_b: bool = True, name: str = 'mechanics') -> ct.StateSpace:
+    """The two counter-torqued drive chains (motor A and B, each with gearbox and pinion) on one bull gear.
+
+    The seed's equivalent motor is split into two identical halves: each chain has
+    J_m/2, B_m/2, J_g/2, B_g/2, K_mg/2 and meshes with K_gp/2, so that two chains
+    moving together are exactly the equivalent chain. Inputs `PAIR_INPUTS` (N m),
+    outputs the states and the two mesh twists delta_mesh_a, delta_mesh_b (rad).
+    """
+    jm, bm = motor.J_m / 2, motor.B_m / 2
+    jg, bg, kmg = mech.J_g / 2, mech.B_g / 2, mech.K_mg / 2
+    jc, juc, bc, buc, kad = mech.J_c, mech.J_uc, mech.B_c, mech.B_uc, mech.K_ad
+    n, ns = mech.N, mech.N_s
+    A = np.zeros((12, 12))
+    B = np.zeros((12, 7))
+    ic, iuc = 8, 10
+    for k, engaged in enumerate((engaged_a, engaged_b)):
+        o = 4 * k
+        kgp = mech.K_gp / 2 if engaged else 0.0
+        A[o, o + 1] = 1.0
+        A[o + 1, o] = -kmg / (jm * n**2)
+        A[o + 1, o + 1] = -bm / jm
+        A[o + 1, o + 2] = kmg / (jm * n)
+        A[o + 2, o + 3] = 1.0
+        A[o + 3, o] = kmg / (jg * n)
+        A[o + 3, o + 2] = -(kmg + kgp / ns**2) / jg
+        A[o + 3, o + 3] = -bg / jg
+        A[o + 3, ic] = kgp / (jg * ns)
+        A[ic + 1, o + 2] += kgp / (jc * ns)
+        A[ic + 1, ic] -= kgp / jc
+        B[o + 1, k] = 1.0 / jm           # tau_m
+        B[o + 1, 2 + k] = 1.0 / jm       # tau_f
+        B[o + 3, 5 + k] = -1.0 / (jg * ns)   # tau_bl on the pinion ...
+        B[ic + 1, 5 + k] = 1.0 / jc          # ... and on the bull gear
+    A[ic, ic + 1] = 1.0
+    A[ic + 1, ic] -= kad / jc
+    A[ic + 1, ic + 1] = -(bc + buc) / jc
+    A[ic + 1, iuc] = kad / jc
+    A[ic + 1, iuc + 1] = buc / jc
+    A[iuc, iuc + 1] = 1.0
+    A[iuc + 1, ic] = kad / juc
+    A[iuc + 1, ic + 1] = buc / juc
+    A[iuc + 1, iuc] = -kad / juc
+    A[iuc + 1, iuc + 1] = -buc / juc
+    B[ic + 1, 4] = 1.0 / jc              # wind
+    C = np.vstack([np.eye(12), np.zeros((2, 12))])
+    C[12, 2], C[12, ic] = 1.0 / ns, -1.0
+    C[13, 6], C[13, ic] = 1.0 / ns, -1.0
+    return ct.ss(A, B, C, np.zeros((14, 7)), states=list(PAIR_STATES), inputs=list(PAIR_INPUTS),
+                 outputs=list(PAIR_STATES) + ['delta_mesh_a', 'delta_mesh_b'], name=name)

@@ -22,7 +22,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_position_loop.commands import Hold, Zero
 from gmrt_position_loop.position_loop import PositionLoop
 from gmrt_position_loop.quantizers import encoder
-from gmrt_sim.analog import INPUTS, OUTPUTS, AnalogModel
+from gmrt_sim.analog import AnalogModel
 from gmrt_sim.effects import effective, v_cmd_limit
 from gmrt_common.kernel import Config, advance
 from gmrt_velocity_loop.current_loop import v5_limit
@@ -70,15 +70,17 @@ class Result:
     demand: np.ndarray           # V, DAC output at ticks
     test_input: np.ndarray       # V at t
     wind: np.ndarray             # N m at t
+    output_names: tuple[str, ...] = ()
 
     def signal(self, name: str) -> np.ndarray:
         """An analog output (see gmrt_sim.analog.OUTPUTS) or a state by name, at `t`."""
-        if name in OUTPUTS:
-            return self.outputs[:, OUTPUTS.index(name)]
+        if name in self.output_names:
+            return self.outputs[:, self.output_names.index(name)]
         for i, s in enumerate(self.state_names):
             if s == name or s.endswith('_' + name):
                 return self.states[:, i]
-        raise KeyError(f'no signal {name!r}; outputs: {", ".join(OUTPUTS)}; states: {", ".join(self.state_names)}')
+        raise KeyError(f'no signal {name!r}; outputs: {", ".join(self.output_names)}; '
+                       f'states: {", ".join(self.state_names)}')
 
 
 class Simulator:
@@ -90,23 +92,30 @@ class Simulator:
         self.model = AnalogModel.build(self.p, h)
         self.h = self.model.h
         self.cfg = self._config()
-        self._iu = {name: INPUTS.index(name) for name in INPUTS}
         m = self.model
         self._ix = {name: m.state_index(name) for name in ('omega_m', 'I_a', 'z', 'w')}
 
     # ------------------------------------------------------------------ setup
     def _config(self) -> Config:
+        """Kernel channels from the topology: friction per motor, clamp and saturation per drive,
+        backlash per mesh (the pair splits friction and mesh stiffness between its two halves)."""
         p, m = self.p, self.model
+        top = m.topology
+        share = 1.0 / len(top.friction)
         cfg = Config()
         e = p.effects
         if e.coulomb_friction.enabled and (e.coulomb_friction.T_c > 0 or e.coulomb_friction.T_s > 0):
-            cfg.friction(e.coulomb_friction.T_c, e.coulomb_friction.T_s, m.state_index('omega_m'),
-                         INPUTS.index('tau_f'))
-        cfg.clamp(v_cmd_limit(p), OUTPUTS.index('V_cmd_free'), INPUTS.index('V_cmd_hold'))
-        cfg.saturation(v5_limit(p.current_loop), m.state_index('v5'), OUTPUTS.index('dv5_free'))
+            for state, inp in top.friction:
+                cfg.friction(e.coulomb_friction.T_c * share, e.coulomb_friction.T_s * share,
+                             m.state_index(state), m.input_index(inp))
+        for out, inp in top.clamp:
+            cfg.clamp(v_cmd_limit(p), m.output_index(out), m.input_index(inp))
+        for state, out in top.sat:
+            cfg.saturation(v5_limit(p.current_loop), m.state_index(state), m.output_index(out))
         if e.backlash.enabled and e.backlash.width > 0 and p.sim.load == 'antenna':
-            cfg.backlash(e.backlash.width, p.mechanics.K_gp, OUTPUTS.index('delta_mesh'),
-                         INPUTS.index('tau_bl'))
+            for out, inp in top.backlash:
+                cfg.backlash(e.backlash.width, p.mechanics.K_gp * share, m.output_index(out),
+                             m.input_index(inp))
         return cfg
 
     @property
@@ -128,28 +137,42 @@ class Simulator:
         A, B = m.A[0], m.B[0]
         n = A.shape[0]
         xdot = np.zeros(n)
-        if p.sim.load == 'antenna':
-            mech = p.mechanics
-            rates = {'theta_m': rate * mech.N * mech.N_s, 'theta_g': rate * mech.N_s,
-                     'theta_c': rate, 'theta_uc': rate}
-            anchor = 'theta_c'
-        else:
-            rates = {'theta_m': rate}
-            anchor = 'theta_m'
-        for name, r in rates.items():
-            xdot[m.state_index(name)] = r
-        u = np.zeros(len(INPUTS))
-        u[INPUTS.index('tau_w')] = tau_w
+        for name, ratio in self._gear_ratios().items():
+            xdot[m.state_index(name)] = rate * ratio
+        anchor = 'theta_c' if p.sim.load == 'antenna' else 'theta_m'
+        u = self._base_input()
+        u[m.input_index('tau_w')] = tau_w
         fr = p.effects.coulomb_friction
         if fr.enabled and rate != 0.0:
-            u[INPUTS.index('tau_f')] = -fr.T_c * math.copysign(1.0, rate)
+            for _, inp in m.topology.friction:
+                u[m.input_index(inp)] = -fr.T_c / len(m.topology.friction) * math.copysign(1.0, rate)
         M = np.zeros((n + 1, n + 1))
         M[:n, :n] = A
-        M[:n, n] = B[:, INPUTS.index('V_d')]
+        M[:n, n] = B[:, m.input_index('V_d')]
         M[n, m.state_index(anchor)] = 1.0
         rhs = np.concatenate([xdot - B @ u, [theta0]])
         sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
         return sol[:n], float(sol[n])
+
+    def _gear_ratios(self) -> dict[str, float]:
+        """Angle of each position state per radian of axis angle, for rigid motion."""
+        p, m = self.p, self.model
+        if p.sim.load != 'antenna':
+            return {'theta_m': 1.0}
+        n, ns = p.mechanics.N, p.mechanics.N_s
+        out = {'mechanics_theta_c': 1.0, 'mechanics_theta_uc': 1.0}
+        for suffix in ([''] if m.topology.name == 'equivalent' else ['_a', '_b']):
+            out[f'mechanics_theta_m{suffix}'] = n * ns
+            out[f'mechanics_theta_g{suffix}'] = ns
+        return out
+
+    def _base_input(self) -> np.ndarray:
+        """Inputs that stay constant through a run (the pair's counter-torque bias)."""
+        m = self.model
+        u = np.zeros(len(m.inputs))
+        if 'V_bias' in m.inputs:
+            u[m.input_index('V_bias')] = m.pair_bias_volts()
+        return u
 
     # -------------------------------------------------------------------- run
     def run(self, sc: Scenario, progress: ProgressFn | None = None) -> Result:
@@ -185,25 +208,23 @@ class Simulator:
                 th = float(x[i_theta])
                 ctrl.reset_from(0.0, float(sc.reference(0.0)), self._meas(x, th, q), vd0)
         elif sc.initial == 'rest':
-            x[i_theta] = sc.theta0
-            if p.sim.load == 'antenna':
-                for name, ratio in (('theta_g', p.mechanics.N_s), ('theta_m', p.mechanics.N * p.mechanics.N_s),
-                                    ('theta_uc', 1.0)):
-                    x[m.state_index(name)] = sc.theta0 * ratio
+            for name, ratio in self._gear_ratios().items():
+                x[m.state_index(name)] = sc.theta0 * ratio
         else:
             raise ValueError(f"Scenario.initial must be 'rest' or 'tracking', got {sc.initial!r}")
 
-        outputs = np.zeros((n_ticks * rows_per_tick, len(OUTPUTS)))
+        n_out = len(m.outputs)
+        outputs = np.zeros((n_ticks * rows_per_tick, n_out))
         states = np.zeros((n_ticks * rows_per_tick, x.size))
         t_tick = np.arange(n_ticks) * self.T
         theta_ref = np.asarray(sc.reference(t_tick), dtype=float) * np.ones(n_ticks)
         enc = np.zeros(n_ticks)
         dem = np.zeros(n_ticks)
-        u_ext = np.zeros((nt, len(INPUTS)))
-        y_buf = np.zeros((rows_per_tick, len(OUTPUTS)))
+        u_ext = np.tile(self._base_input(), (nt, 1))
+        y_buf = np.zeros((rows_per_tick, n_out))
         mode_buf = np.zeros(nt, dtype=np.int64)
         x_rec = np.zeros((rows_per_tick, x.size))
-        iu_vd, iu_w = self._iu['V_d'], self._iu['tau_w']
+        iu_vd, iu_w = m.input_index('V_d'), m.input_index('tau_w')
         vmax = ss.V_max
 
         for j in range(n_ticks):
@@ -233,7 +254,8 @@ class Simulator:
         t_rec = (np.arange(n_ticks * rows_per_tick) + 1) * rec * h
         return Result(t=t_rec, outputs=outputs, states=states, state_names=m.states, t_tick=t_tick,
                       theta_ref=theta_ref, encoder=enc, demand=dem,
-                      test_input=test[rec - 1::rec].copy(), wind=wind[rec - 1::rec].copy())
+                      test_input=test[rec - 1::rec].copy(), wind=wind[rec - 1::rec].copy(),
+                      output_names=m.outputs)
 
     def _advance(self, x, u_ext, y_buf, x_rec, rec, mode_buf) -> None:
         """Advance `x` in place over the rows of `u_ext` (one controller interval)."""

@@ -22,6 +22,8 @@ __all__ = ['current_loop_bandwidth', 'with_current_loop_bandwidth', 'effective',
 def current_loop_bandwidth(p: AxisParams, f_max: float = 5000.0) -> float:
     """Closed current-loop -3 dB bandwidth (Hz): V_cmd -> I_a with the velocity loop open."""
     from gmrt_sim.analog import INPUTS, OUTPUTS, analog_system
+    if p.sim.motors == 'pair':   # each motor's loop is the equivalent's loop by construction
+        p = replace(p, {'sim.motors': 'equivalent'})
     sys = analog_system(p, clamped=True)
     f = np.logspace(-1, np.log10(f_max), 1500)
     H = np.asarray(sys.frequency_response(2 * np.pi * f, squeeze=False).complex)

@@ -26,31 +26,12 @@ class ReferenceSimulator(Simulator):
     atol = 1e-10
 
     def _mode_input(self, x, u):
+        """Mode and held inputs at state x, decided as the kernel decides them (continuously here)."""
         cfg, idx, m = self.cfg.cfg, self.cfg.idx, self.model
         u = u.copy()
-        mode = 0
-        if cfg[K.C_CLAMP] > 0.5:
-            vfree = m.C[0][idx[K.O_VCMD_FREE]] @ x + m.D[0][idx[K.O_VCMD_FREE]] @ u
-            lim = cfg[K.C_VCMD_LIM]
-            if abs(vfree) > lim:
-                mode |= 1
-                u[idx[K.U_VHOLD]] = math.copysign(lim, vfree)
-        if cfg[K.C_BACKLASH] > 0.5:
-            delta = m.C[0][idx[K.O_DELTA]] @ x
-            half = cfg[K.C_HALF_GAP]
-            if abs(delta) > half:
-                u[idx[K.U_TAU_BL]] = -math.copysign(cfg[K.C_KGP] * half, delta)
-            else:
-                mode |= 4
-        if cfg[K.C_SAT] > 0.5:
-            v5 = x[idx[K.I_V5]]
-            if abs(v5) >= cfg[K.C_V5_LIM]:
-                dv5 = m.C[mode][idx[K.O_DV5]] @ x + m.D[mode][idx[K.O_DV5]] @ u
-                if dv5 * v5 > 0:
-                    mode |= 2
-        if cfg[K.C_FRICTION] > 0.5:
-            w = x[idx[K.I_OMEGA]]
-            u[idx[K.U_TAU_F]] = -cfg[K.C_TC] * np.sign(w)
+        mode = K.select_mode(x.copy(), u, m.C, m.D, cfg, idx)
+        for c in range(int(cfg[K.N_FRIC])):
+            u[idx[K.U_TAU_F + c]] = -cfg[K.F_TC + c] * np.sign(x[idx[K.I_OMEGA + c]])
         return mode, u
 
     def _advance(self, x, u_ext, y_buf, x_rec, rec, mode_buf) -> None:

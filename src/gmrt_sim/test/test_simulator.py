@@ -140,3 +140,38 @@ def test_analog_system_is_stable_in_every_mode(azimuth):
             s = analog_system(azimuth, clamped, saturated)
             ev = np.linalg.eigvals(s.A)
             assert np.all(ev.real < 1e-9), (clamped, saturated)
+
+
+@pytest.fixture(scope='module')
+def pair_params(azimuth):
+    return replace(azimuth, {'sim.motors': 'pair'})
+
+
+def test_pair_without_bias_or_backlash_is_the_equivalent_motor(azimuth, pair_params):
+    """The two counter-torqued motors, split from the seed's equivalent, reproduce it exactly."""
+    sc = Scenario(duration=20.0, reference=Step(math.radians(1.0), t0=1.0), record_every=0.01)
+    a = Simulator(azimuth).run(sc)
+    b = Simulator(pair_params).run(sc)
+    for name in ('theta_c', 'omega_m', 'I_a', 'V_cmd', 'V_tacho'):
+        scale = np.abs(a.signal(name)).max()
+        assert np.abs(a.signal(name) - b.signal(name)).max() < 1e-6 * scale, name
+    np.testing.assert_allclose(b.signal('I_a_a') + b.signal('I_a_b'), b.signal('I_a'), atol=1e-9)
+
+
+def test_counter_torque_bias_removes_the_lost_motion(pair_params):
+    from gmrt_position_loop.commands import Sine
+    sc = Scenario(duration=10.0, test_input=Sine(2.0, 0.2), controller='none', record_every=0.001)
+    half = 1.5e-4
+    shares = {}
+    for bias in (0.0, 5.0):
+        q = replace(pair_params, {'effects.backlash.enabled': True, 'effects.backlash.width': 2 * half,
+                                  'sim.bias_current': bias})
+        r = Simulator(q).run(sc)
+        both = (np.abs(r.signal('delta_mesh')) < half) & (np.abs(r.signal('delta_mesh_b')) < half)
+        shares[bias] = both[2000:].mean()
+        if bias:
+            # the bias shows as opposite currents on top of the shared load current
+            ia, ib = r.signal('I_a_a')[2000:], r.signal('I_a_b')[2000:]
+            assert np.mean(ia - ib) == pytest.approx(2 * bias, rel=0.1)
+    assert shares[0.0] > 0.2        # without bias both pinions float through every reversal
+    assert shares[5.0] == 0.0       # with 5 A per motor one of them always holds the bull gear
