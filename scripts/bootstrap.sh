@@ -31,6 +31,7 @@ fi
 src_hash=$(find src -type f -not -name '*.pyc' -not -path '*/__pycache__/*' -printf '%P %s %T@\n' | sort | sha256sum | cut -c1-16)
 if [ ! -f "$ROOT/install/.stamp-$src_hash" ]; then
     echo "[bootstrap] colcon build"
+    mkdir -p "$ROOT/log"
     (
         set +u
         source "$VENV/bin/activate"
