@@ -100,13 +100,13 @@
       lqr_R: 1.0                 # 1/V^2, eq 3.27 / LQR program
       lqr_offset: 0.007272713    # rad, LQR program: ang = 0.4167 deg initial dish offset (Fig 3.2-3.3)
       tracker_Q1: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.0]  # eq 3.52 / LQTR program: 0.01 on x9 (V^-2)
-      tracker_Q2: 10000000.0     # 1/rad^2, eq 3.53 / LQTR program
+      tracker_Q2: 100000.0       # 1/rad^2, project choice for the sampled LQG (margins on the analog model, docs/chapter3.md "Controller rate"); the seed's eq 3.53 value 1e7 is in config/seed/lqtr.yaml
       tracker_R: 0.001           # 1/V^2, eq 3.54 / LQTR program
       ramp_rate: 7.27220521664e-05  # rad/s, LQTR program zr0: 15 arcsec/s (sidereal rate)
       estimator_Q: [1000000.0, 96000000000000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, 1000000.0]  # third program's q (10e5 = 1e6 on x1 and x10; eq 3.69 prints 10^5 and misplaces the 20 at (9,8)); 1e6 reproduces eq 3.68
       estimator_R: [1.0, 0.001, 0.1]  # eq 3.70 / third program (omega_m, theta_c, z)
       estimator_model: plant     # project choice: the Kalman filter of the plant (the third program designs on (A + B K1)', config/seed/lqtr.yaml)
-      integral_Q: 1.0e+09        # 1/(rad s)^2, project choice (no seed value): see docs/chapter3.md "LQI"
+      integral_Q: 10000.0        # 1/(rad s)^2, project choice (no seed value): 20 % step overshoot, wind error gone in ~7 s; docs/chapter3.md "LQI"
       integral_action: true      # project choice: LQ tracking with integral action (chapter 3.6 open item)
       rate: 20.0                 # Hz, project choice by analysis: docs/chapter3.md "Controller rate"
       transfer_time: 2.0         # s, project choice: bumpless take-over offset decays over 2 s

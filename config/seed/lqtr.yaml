@@ -108,7 +108,7 @@
       estimator_Q: [1000000.0, 96000000000000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, 1000000.0]  # third program's q (10e5 = 1e6 on x1 and x10; eq 3.69 prints 10^5 and misplaces the 20 at (9,8)); 1e6 reproduces eq 3.68
       estimator_R: [1.0, 0.001, 0.1]  # eq 3.70 / third program (omega_m, theta_c, z)
       estimator_model: closed_loop  # third program: [k,P] = lqr((a+b*k1)', c', q, r)
-      integral_Q: 1.0e+09        # 1/(rad s)^2, project choice (the seed has no integral action): docs/chapter3.md "LQI"
+      integral_Q: 10000.0        # 1/(rad s)^2, project choice (the seed has no integral action): as azimuth.yaml, docs/chapter3.md "LQI"
       integral_action: false     # the seed's tracker has none (section 3.6)
-      rate: 10.0                 # Hz, section 2.2.1: the seed's servo computer period T = 0.1 s
+      rate: 20.0                 # Hz, project choice (the seed has no sampled controller): as azimuth.yaml; at the servo computer's 10 Hz the seed's weights leave 2 deg phase margin (docs/chapter3.md)
       transfer_time: 2.0         # s, project choice: bumpless take-over offset decays over 2 s

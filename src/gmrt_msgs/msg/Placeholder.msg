@@ -1,2 +1,0 @@
-# Temporary placeholder until the node-graph messages land. Unit: none.
-uint8 value
