@@ -8,7 +8,7 @@ from gmrt_lqg import cli
 from gmrt_lqg.compare import compare_controllers
 from gmrt_lqg.report import SEED, report_chapter3, seed_Ke
 
-from conftest import config, within_seed
+from lqg_testlib import config, within_seed
 
 
 def _run(capsys, *argv):

@@ -3,7 +3,7 @@ import numpy as np
 
 from gmrt_lqg.design_model import design_model, design_ss, rigid_mode
 
-from conftest import program_matrices
+from lqg_testlib import program_matrices
 
 
 def test_matrices_equal_the_programs(p_lqr, p_lqtr):

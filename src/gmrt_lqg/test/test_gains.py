@@ -8,7 +8,7 @@ from gmrt_lqg.lqr import lqr_design, lqr_response, program_x0
 from gmrt_lqg.report import SEED, seed_Ke
 from gmrt_lqg.tracker import tracker_design
 
-from conftest import within_seed
+from lqg_testlib import within_seed
 
 
 @pytest.fixture(scope='module')
