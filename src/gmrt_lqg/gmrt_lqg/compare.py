@@ -117,10 +117,9 @@ def _run_batch(q: AxisParams, make, reference, duration, wind=None, initial='res
 
 def _run_linear(q: AxisParams, make, reference, duration, wind=None, initial='rest'):
     """Linear analog model at the controller tick; DAC limit as the controller applies it."""
-    from gmrt_sim.analog import OUTPUTS, analog_system
+    from gmrt_sim.analog import INPUTS, OUTPUTS, analog_system
     sys_ = analog_system(q)
     A, B, C = np.asarray(sys_.A), np.asarray(sys_.B), np.asarray(sys_.C)
-    from gmrt_sim.analog import INPUTS
     Bu = B[:, [INPUTS.index('V_d'), INPUTS.index('tau_w')]]
     T = q.position_loop.T
     Phi, G = zoh(A, Bu, T)

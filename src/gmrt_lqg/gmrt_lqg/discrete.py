@@ -23,8 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from gmrt_common.axis_params import AxisParams
-from gmrt_lqg.checks import (DesignError, as_matrix, check_detectable, check_pd, check_psd, check_stabilisable,
-                             diag_weight)
+from gmrt_lqg.checks import DesignError, as_matrix, check_detectable, check_pd, check_psd, check_stabilisable
 from gmrt_lqg.design_model import MEASURED, STATE_LABELS, DesignModel, design_model
 from gmrt_lqg.estimator import estimator_weights
 from gmrt_lqg.regulator import lq_regulator

@@ -24,8 +24,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from gmrt_common.axis_params import AxisParams
-from gmrt_lqg.checks import (as_matrix, check_detectable, check_pd, check_psd, check_stabilisable, diag_weight)
-from gmrt_lqg.design_model import MEASURED, STATE_LABELS, DesignModel, design_model
+from gmrt_lqg.checks import (DesignError, as_matrix, check_detectable, check_pd, check_psd, check_stabilisable,
+                             diag_weight)
+from gmrt_lqg.design_model import MEASURED, STATE_LABELS, DesignModel
 from gmrt_lqg.riccati import RiccatiSolution, care
 from gmrt_lqg.tracker import TrackerDesign, tracker_closed_loop, tracker_design
 
@@ -66,7 +67,6 @@ def kalman_gain(A_d, C, Q, R, *, q_name: str = 'Q (lqg.estimator_Q)', r_name: st
     n = A_d.shape[0]
     C = as_matrix('C (measurements)', C)
     if C.shape[1] != n:
-        from gmrt_lqg.checks import DesignError
         raise DesignError(f'C (measurements) has {C.shape[1]} columns but the model has {n} states '
                           f'(dimension mismatch)')
     Q = check_psd(q_name, as_matrix(q_name, Q, (n, n)), STATE_LABELS if n == 10 else None)
