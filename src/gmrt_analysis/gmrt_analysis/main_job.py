@@ -33,11 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     print('Chapter 2, seed vs project:')
     chapter2.print_table(s)
     print(f"  figures and summary.json in {out / 'chapter2'}")
-    try:
-        ch3 = importlib.import_module('gmrt_lqg.report')
-    except ModuleNotFoundError:
-        ch3 = None
-    if ch3 is not None and hasattr(ch3, 'main'):
-        print()
-        ch3.main(['--out', str(out / 'chapter3')])
+    print()
+    importlib.import_module('gmrt_lqg.report').main(['--out', str(out / 'chapter3')])
+    print()
+    print('Classical loop vs LQG vs LQG with integral action (gmrt compare-controllers):')
+    importlib.import_module('gmrt_lqg.compare').main(['--config', str(chapter2.config_dir() / 'azimuth.yaml')])
     return 0
