@@ -83,7 +83,7 @@ def compute(cfg_dir: str | os.PathLike | None = None, progress=None) -> dict:
     tick(0.4)
 
     step = sim.run(Scenario(duration=150.0, reference=Step(math.radians(STEP_DEG), t0=1.0),
-                            record_every=0.01))
+                            record_every=0.001))   # 1 kHz: the current peak lasts milliseconds
     sm = step_metrics(step.t, step.signal('theta_c'), 0.0, math.radians(STEP_DEG), 1.0, SETTLING_BAND_PCT)
     lin = Simulator(replace(p, {'effects.coulomb_friction.enabled': False,
                                 'effects.quantization.enabled': False}))

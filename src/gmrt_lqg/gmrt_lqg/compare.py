@@ -110,7 +110,7 @@ def _run_batch(q: AxisParams, make, reference, duration, wind=None, initial='res
     from gmrt_position_loop.commands import Zero
     sim = Simulator(q)
     sc = Scenario(duration=duration, reference=reference, wind=wind or Zero(), controller=make(q),
-                  initial=initial, record_every=q.position_loop.T)
+                  initial=initial, record_every=0.001)   # 1 kHz: the current peak lasts milliseconds
     r = sim.run(sc)
     return r.t, r.signal('theta_c'), np.asarray(reference(r.t), float), r.signal('I_a')
 
