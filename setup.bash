@@ -14,7 +14,5 @@ source "$_gmrt_root/install/setup.bash"
 export AMENT_PREFIX_PATH="$AMENT_PREFIX_PATH:$_gmrt_root/.venv"
 export GMRT_ROOT="$_gmrt_root"
 export MPLBACKEND=Agg
-# Keep each checkout's DDS traffic to itself and to this host.
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export PATH="$_gmrt_root/bin:$PATH"
 unset _gmrt_root
