@@ -15,6 +15,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
+  <exec_depend>gmrt_msgs</exec_depend>
+  <exec_depend>gmrt_position_loop</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

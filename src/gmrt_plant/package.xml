@@ -13,6 +13,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
+  <exec_depend>gmrt_msgs</exec_depend>
+  <exec_depend>gmrt_position_loop</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -18,6 +18,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'plant = gmrt_plant.plant_node:main',
+            'wind = gmrt_plant.wind_node:main',
         ],
     },
 )

@@ -18,6 +18,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'position_loop = gmrt_position_loop.controller_node:main',
+            'command_source = gmrt_position_loop.command_node:main',
         ],
     },
 )

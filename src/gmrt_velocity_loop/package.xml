@@ -14,6 +14,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
+  <exec_depend>gmrt_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

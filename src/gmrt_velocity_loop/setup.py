@@ -18,6 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'drive = gmrt_velocity_loop.drive_node:main',
         ],
     },
 )

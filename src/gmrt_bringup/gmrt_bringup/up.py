@@ -1,0 +1,439 @@
+"""`gmrt up SCENARIO.yaml [--record BAG] [--realtime] [--duration S]`: a scenario as a graph of processes.
+
+What a launch file would do: every node is started as its own process, the
+way ``ros2 run <package> <executable> --ros-args --params-file FILE`` starts it
+(the executable found through the ament index), with a params file holding the
+scenario's full axis parameter set and the node's own parameters. The runner
+waits until every node is up and the lockstep topics are matched, starts the
+plant, optionally records every topic into a bag (MCAP or sqlite3, message
+times = sim time), and stops everything cleanly at the scenario's end or on
+Ctrl-C / SIGTERM. Exit status: 0 when the run ends (or is stopped on request),
+1 when a node dies, 2 for a bad scenario or set-up.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from gmrt_common.params import to_flat
+
+__all__ = ['main', 'GraphLaunch', 'NodeSpec', 'node_specs']
+
+_PR_SET_PDEATHSIG = 1
+
+
+@dataclasses.dataclass
+class NodeSpec:
+    name: str
+    package: str
+    executable: str
+    params: dict
+
+
+def _nest(flat: dict) -> dict:
+    root: dict = {}
+    for key, v in flat.items():
+        node = root
+        *parents, leaf = key.split('.')
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = v
+    return root
+
+
+def node_specs(sc) -> list[NodeSpec]:
+    """The processes of a scenario and their parameters (axis set + node parameters)."""
+    from gmrt_plant.wind import WindCore
+    from gmrt_common.graph import seconds
+    from gmrt_sim.effects import effective
+    from gmrt_sim.graph_runner import controllers_of, graph_rates, initial_conditions
+    p = effective(sc.params)
+    rates = graph_rates(p, sc)
+    g = sc.graph
+    ctrls = list(controllers_of(sc))
+    tau0 = 0.0
+    if sc.wind is not None:
+        w = sc.wind
+        tau0 = WindCore(w['mean_speed'], w['turbulence'], w['torque_coefficient'], int(w['seed']),
+                        seconds(rates.wind)).sample()[0]
+    init = initial_conditions(p, sc, tau0)
+    common = {'mode': g.mode, 'exchange_rate': float(g.exchange_rate), 'state_rate': float(g.state_rate),
+              'wind_rate': float(g.wind_rate), 'clock_rate': float(g.clock_rate), 'controllers': ctrls or [''],
+              'input_timeout': float(g.input_timeout)}
+    if not ctrls:
+        common['controllers'] = ['position_loop']
+    specs = []
+    if sc.has('plant'):
+        specs.append(NodeSpec('plant', 'gmrt_plant', 'plant', {
+            'current_limit': float(g.current_limit), 'use_wind': sc.wind is not None,
+            'initial_state': [float(v) for v in init['plant']], 'theta0': float(sc.theta0),
+            'duration': float(sc.duration), 'autostart': False}))
+    if sc.has('drive'):
+        dp = {'controller': sc.controller, 'tacho_mode': g.tacho_mode,
+              'initial_state': [float(v) for v in init['drive']], 'initial_command': float(init['command']),
+              'use_test_input': sc.has('command_source')}
+        if sc.switches:
+            dp['switch_times'] = [float(t) for t, _ in sc.switches]
+            dp['switch_to'] = [c for _, c in sc.switches]
+        specs.append(NodeSpec('drive', 'gmrt_velocity_loop', 'drive', dp))
+    for c, pkg in (('position_loop', 'gmrt_position_loop'), ('lqg', 'gmrt_lqg')):
+        if sc.has(c):
+            specs.append(NodeSpec(c, pkg, c, {'initial_command': float(init['command']),
+                                              'initial_reset': bool(init['reset'])}))
+    if sc.has('command_source'):
+        specs.append(NodeSpec('command_source', 'gmrt_position_loop', 'command_source', {
+            'reference': yaml.safe_dump(sc.reference, default_flow_style=True).strip(),
+            'test_input': yaml.safe_dump(sc.test_input, default_flow_style=True).strip(),
+            'duration': float(sc.duration)}))
+    if sc.has('wind') and sc.wind is not None:
+        w = sc.wind
+        specs.append(NodeSpec('wind', 'gmrt_plant', 'wind', {
+            'mean_speed': float(w['mean_speed']), 'turbulence': float(w['turbulence']),
+            'torque_coefficient': float(w['torque_coefficient']), 'seed': int(w['seed']),
+            'duration': float(sc.duration)}))
+    axis = _nest(to_flat(sc.params))
+    for s in specs:
+        s.params = {**axis, **common, **s.params}
+    return specs
+
+
+def write_params_file(spec: NodeSpec, path: Path) -> None:
+    doc = {f'/{spec.name}': {'ros__parameters': spec.params}}
+    path.write_text(f'# gmrt up: parameters of node {spec.name}\n' + yaml.safe_dump(doc, sort_keys=False))
+
+
+def executable(package: str, exe: str) -> str:
+    """`ros2 run`'s lookup: <prefix of package>/lib/<package>/<exe> through the ament index."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f"package '{package}' not found in the ament index (AMENT_PREFIX_PATH); "
+                                f"run 'make build' and 'source setup.bash'") from None
+    path = Path(prefix) / 'lib' / package / exe
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'no executable {exe!r} in {path.parent}')
+    return str(path)
+
+
+def _child_setup() -> None:
+    """In the child: die with the runner (SIGTERM when it goes, even on SIGKILL)."""
+    try:
+        libc = ctypes.CDLL('libc.so.6', use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+class GraphLaunch:
+    """Start, watch, record and stop one scenario's processes."""
+
+    def __init__(self, sc, record: str | None = None, storage: str = 'mcap', run_dir: str | None = None,
+                 verbose: bool = False, startup_timeout: float = 90.0, out=sys.stderr):
+        self.sc = sc
+        self.record = record
+        self.storage = storage
+        self.run_dir = Path(run_dir or tempfile.mkdtemp(prefix=f'gmrt-up-{sc.name}-'))
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.verbose = verbose
+        self.startup_timeout = startup_timeout
+        self.out = out
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.stop_requested = False
+        self.stop_reason = ''
+        self.sim_ns = 0
+        self.last_msg_wall = time.monotonic()
+        self.statuses: dict[str, object] = {}
+        self.summary: dict = {}
+
+    def log(self, text: str) -> None:
+        print(f'[gmrt up] {text}', file=self.out, flush=True)
+
+    # ------------------------------------------------------------ processes
+    def start_processes(self, specs: list[NodeSpec]) -> None:
+        for s in specs:
+            pf = self.run_dir / f'{s.name}.params.yaml'
+            write_params_file(s, pf)
+            cmd = [executable(s.package, s.executable), '--ros-args', '--params-file', str(pf)]
+            logf = open(self.run_dir / f'{s.name}.log', 'wb')
+            self.procs[s.name] = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                  preexec_fn=_child_setup, start_new_session=True)
+            logf.close()
+            if self.verbose:
+                self.log(f'started {s.name} (pid {self.procs[s.name].pid}): ros2 run {s.package} {s.executable} '
+                         f'--ros-args --params-file {pf}')
+
+    def dead(self) -> list[tuple[str, int]]:
+        return [(n, p.returncode) for n, p in self.procs.items() if p.poll() is not None]
+
+    def tail(self, name: str, n: int = 15) -> str:
+        try:
+            lines = (self.run_dir / f'{name}.log').read_text(errors='replace').splitlines()
+        except OSError:
+            return ''
+        return '\n'.join('    ' + ln for ln in lines[-n:])
+
+    def stop_processes(self, grace: float = 6.0) -> dict[str, int]:
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    p.send_signal(signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace
+        for name, p in self.procs.items():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.terminate()
+                try:
+                    p.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        return {n: p.returncode for n, p in self.procs.items()}
+
+    # ----------------------------------------------------------------- run
+    def run(self) -> int:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+        sc = self.sc
+        try:
+            specs = node_specs(sc)
+        except (ValueError, FileNotFoundError) as exc:
+            self.log(f'cannot set up {sc.name}: {exc}')
+            return 2
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, self._on_signal)
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node('gmrt_up')
+        self._spin_stop = False
+        spin = threading.Thread(target=self._spin, args=(node,), daemon=True)
+        recorder = None
+        rc = 0
+        t_wall0 = None
+        try:
+            try:
+                self.start_processes(specs)
+            except FileNotFoundError as exc:
+                self.log(str(exc))
+                return 2
+            recorder = self._make_recorder(node, specs) if self.record else None
+            self._watch(node)
+            spin.start()
+            if not self._wait_up(node, [s.name for s in specs]):
+                rc = 1 if self.dead() or not self.stop_requested else 0
+                return rc
+            self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}; '
+                     f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
+            if not self._start_plant(node):
+                self.log('could not start the plant (parameter service)')
+                return 1
+            t_wall0 = time.monotonic()
+            rc = self._monitor()
+        finally:
+            codes = self.stop_processes()
+            self._spin_stop = True
+            if spin.is_alive():
+                spin.join(timeout=2.0)
+            wall = time.monotonic() - t_wall0 if t_wall0 else 0.0
+            self.summary.update({'sim_time': self.sim_ns / 1e9, 'wall_time': wall,
+                                 'rtf': (self.sim_ns / 1e9) / wall if wall > 0 else 0.0, 'exit_codes': codes,
+                                 'stop_reason': self.stop_reason})
+            plant = self.statuses.get('plant')
+            if plant is not None:
+                self.summary['deadline_misses'] = int(plant.deadline_misses)
+                self.summary['cycles'] = int(plant.cycles)
+                self.summary['max_lateness'] = float(plant.max_lateness)
+            if recorder is not None:
+                recorder.set_custom('status', yaml.safe_dump({'ended': self.stop_reason or 'completed',
+                                                              'sim_time': self.sim_ns / 1e9}).strip())
+                try:
+                    path = recorder.close()
+                    self.summary['bag'] = str(path)
+                    self.summary['messages'] = dict(recorder.counts)
+                    self.log(f'bag {path}: {sum(recorder.counts.values())} messages')
+                except Exception as exc:   # noqa: BLE001
+                    self.log(f'could not finalise the bag: {exc}')
+                    rc = rc or 1
+            node.destroy_node()
+            rclpy.try_shutdown()
+            self.log(f'{self.stop_reason or "done"}: {self.sim_ns / 1e9:g} s of sim time in {wall:.1f} s wall'
+                     + (f' (real-time factor {self.summary["rtf"]:.2f})' if wall > 0 else '')
+                     + (f'; deadline misses {self.summary["deadline_misses"]} of {self.summary["cycles"]}'
+                        if sc.graph.mode == 'realtime' and 'cycles' in self.summary else '')
+                     + f'; logs in {self.run_dir}')
+        return rc
+
+    def _spin(self, node) -> None:
+        from gmrt_common.ros_node import spin_hot
+        try:
+            spin_hot(node, until=lambda: self._spin_stop)
+        except Exception:   # noqa: BLE001 - context shut down
+            pass
+
+    def _on_signal(self, signum, _frame) -> None:
+        if not self.stop_requested:
+            self.stop_requested = True
+            self.stop_reason = f'stopped by {signal.Signals(signum).name}'
+
+    def _watch(self, node) -> None:
+        from rosgraph_msgs.msg import Clock
+        from gmrt_common.ros_node import CLOCK_QOS, STATUS_QOS, stamp_ns
+        from gmrt_msgs.msg import Status
+
+        def on_clock(m):
+            self.sim_ns = max(self.sim_ns, stamp_ns(m.clock))
+
+        node.create_subscription(Clock, '/clock', on_clock, CLOCK_QOS)
+        for name in self.procs:
+            topic = {'command_source': 'command/status'}.get(name, f'{name}/status')
+            node.create_subscription(Status, topic, lambda m, n=name: self.statuses.__setitem__(n, m), STATUS_QOS)
+
+    def _make_recorder(self, node, specs):
+        from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, project_version
+        from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, STATUS_QOS
+        from gmrt_sim.graph_runner import controllers_of
+        import importlib
+        sc = self.sc
+        custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
+                  'version': project_version(),
+                  'graph': custom_yaml({'nodes': [s.name for s in specs], 'controllers': list(controllers_of(sc)),
+                                        'mode': sc.graph.mode})}
+        w = BagWriter(self.record, self.storage, custom)
+        names = {s.name for s in specs}
+        topics = ['/clock']
+        owners = {'plant': ['plant/measurement', 'plant/encoder', 'plant/state', 'plant/status'],
+                  'drive': ['drive/current', 'drive/state', 'drive/applied_demand', 'drive/status'],
+                  'position_loop': ['position_loop/demand', 'position_loop/status'],
+                  'lqg': ['lqg/demand', 'lqg/status'],
+                  'command_source': ['command/reference', 'command/test_input', 'command/status'],
+                  'wind': ['wind/torque', 'wind/status']}
+        for n, ts in owners.items():
+            if n in names:
+                topics += ts
+        for topic in topics:
+            mtype = MSG_TYPES[topic]
+            pkg, _, cls = mtype.split('/')
+            msg_cls = getattr(importlib.import_module(f'{pkg}.msg'), cls)
+            qos = CLOCK_QOS if topic == '/clock' else STATUS_QOS if topic.endswith('/status') else LOCKSTEP_QOS
+            w.add_topic(topic, mtype)
+            node.create_subscription(msg_cls, topic, lambda raw, t=topic: self._record(w, t, raw), qos, raw=True)
+        self.recorded_topics = topics
+        return w
+
+    def _record(self, w, topic, raw) -> None:
+        self.last_msg_wall = time.monotonic()
+        w.write(topic, raw)
+
+    def _wait_up(self, node, names: list[str]) -> bool:
+        """All node names visible and the lockstep topics matched (or a node died / stop requested)."""
+        deadline = time.monotonic() + self.startup_timeout
+        want = set(names)
+        while time.monotonic() < deadline:
+            if self.stop_requested:
+                self.log('stopped before the graph was up')
+                return False
+            dead = self.dead()
+            if dead:
+                for n, code in dead:
+                    self.log(f'node {n} exited with code {code} during start-up:\n{self.tail(n)}')
+                self.stop_reason = f'node {dead[0][0]} died during start-up'
+                return False
+            have = {n for n, _ in node.get_node_names_and_namespaces()}
+            matched = True
+            if 'drive' in want and 'plant' in want:
+                matched = (node.count_subscribers('plant/measurement') >= 1 + bool(self.record)
+                           and node.count_subscribers('drive/current') >= 1 + bool(self.record))
+            if want <= have and matched and self._services_ready(node):
+                return True
+            time.sleep(0.1)
+        self.log(f'timed out waiting for nodes: missing {", ".join(sorted(want - have)) or "topic matches"}')
+        self.stop_reason = 'start-up timeout'
+        return False
+
+    def _services_ready(self, node) -> bool:
+        services = {n for n, _ in node.get_service_names_and_types()}
+        return '/plant/set_parameters' in services
+
+    def _start_plant(self, node) -> bool:
+        from rcl_interfaces.msg import Parameter as PMsg
+        from rcl_interfaces.msg import ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        cli = node.create_client(SetParameters, '/plant/set_parameters')
+        if not cli.wait_for_service(timeout_sec=10.0):
+            return False
+        req = SetParameters.Request()
+        req.parameters = [PMsg(name='start', value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True))]
+        fut = cli.call_async(req)
+        t0 = time.monotonic()
+        while not fut.done() and time.monotonic() - t0 < 10.0:
+            time.sleep(0.01)
+        return fut.done() and fut.result() is not None and fut.result().results[0].successful
+
+    def _monitor(self) -> int:
+        end_ns = int(round(self.sc.duration * 1e9))
+        while True:
+            if self.stop_requested:
+                self.log(self.stop_reason)
+                return 0
+            dead = self.dead()
+            if dead:
+                for n, code in dead:
+                    self.log(f'node {n} died (exit code {code}):\n{self.tail(n)}')
+                self.stop_reason = f'node {dead[0][0]} died'
+                return 1
+            if self.sim_ns >= end_ns:
+                # let the last messages (drive state at the end, statuses) arrive
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 5.0 and time.monotonic() - self.last_msg_wall < 0.5:
+                    time.sleep(0.05)
+                self.stop_reason = ''
+                return 0
+            time.sleep(0.05)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='gmrt up', description=__doc__.split('\n\n')[0])
+    ap.add_argument('scenario', help='scenario file (config/scenarios/*.yaml)')
+    ap.add_argument('--record', metavar='BAG', help='record every topic into this bag (a new directory)')
+    ap.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage (default mcap)')
+    ap.add_argument('--realtime', action='store_true', help='real-time mode: the plant paces on the wall clock')
+    ap.add_argument('--duration', type=float, metavar='S', help='override the scenario duration (s of sim time)')
+    ap.add_argument('--exchange-rate', type=float, metavar='HZ', help='override graph.exchange_rate')
+    ap.add_argument('--run-dir', help='where the node params files and logs go (default: a temp dir)')
+    ap.add_argument('--verbose', '-v', action='store_true')
+    args = ap.parse_args(argv)
+    from gmrt_sim.graph_scenario import ScenarioError, load_scenario
+    try:
+        sc = load_scenario(args.scenario)
+        if args.realtime:
+            sc = sc.with_graph(mode='realtime')
+        if args.exchange_rate:
+            sc = sc.with_graph(exchange_rate=args.exchange_rate)
+        if args.duration is not None:
+            if not args.duration > 0:
+                raise ScenarioError('--duration must be positive')
+            sc = sc.with_(duration=float(args.duration))
+    except ScenarioError as exc:
+        print(f'gmrt up: {exc}', file=sys.stderr)
+        return 2
+    if args.record and Path(args.record).exists():
+        print(f'gmrt up: {args.record} exists already; choose a new bag name', file=sys.stderr)
+        return 2
+    return GraphLaunch(sc, args.record, args.storage, args.run_dir, args.verbose).run()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,286 @@
+"""What every node of the graph shares: parameters with descriptors, QoS, stamps, status, main().
+
+The axis parameters are declared from the schema (:func:`gmrt_common.schema.specs`):
+every dotted key with its unit and meaning in the description, its range as a
+FloatingPointRange / IntegerRange, read-only, and without a default - so a
+node started with a params file validates exactly as the library does and a
+missing, mistyped or out-of-range value stops it with the key named.
+"""
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+import time
+import traceback
+from typing import Any, Callable
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_common.params import ParamError, params_from_flat
+from gmrt_common.schema import specs
+
+__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'run_node', 'ConfigError',
+           'graph_rates_param', 'float_array', 'spin_hot']
+
+#: lockstep topics: nothing may be lost, and a late subscriber gets what it missed
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+          bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
+          tuple: ParameterType.PARAMETER_DOUBLE_ARRAY}
+_PTYPES = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER, bool: Parameter.Type.BOOL,
+           str: Parameter.Type.STRING, tuple: Parameter.Type.DOUBLE_ARRAY}
+
+
+class ConfigError(RuntimeError):
+    """The node cannot start with these parameters (the message says which and why)."""
+
+
+def float_array(a) -> array.array:
+    """numpy float64 array -> array('d') (what a float64[] field stores, without a per-element check)."""
+    out = array.array('d')
+    out.frombytes(np.ascontiguousarray(a, dtype=float).tobytes())
+    return out
+
+
+def stamp(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def stamp_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+class GraphNode(Node):
+    """A node of the graph: axis parameters declared from the schema, node parameters, status."""
+
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self.axis = self._declare_axis()
+        self.mode = self.node_param('mode', 'lockstep', 'lockstep (data-driven sim time) or realtime (wall clock)')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise ConfigError(f"parameter 'mode' must be lockstep or realtime, got {self.mode!r}")
+        self.input_timeout = self.node_param(
+            'input_timeout', 2.0, 'an input silent this long (wall s in lockstep, sim s in real time) counts as '
+            'gone', unit='s', lo=0.01, hi=3600.0)
+        self.startup_timeout = self.node_param(
+            'startup_timeout', 60.0, 'wall seconds to wait for the first message of an expected input',
+            unit='s', lo=0.1, hi=86400.0)
+        self.cycles = 0
+        self.deadline_misses = 0
+        self.max_lateness = 0.0
+        self.status_pub = None
+        self._last_status_ns = -1
+        self.input_guards: list = []
+        self.silent = False
+
+    # ----------------------------------------------------------- parameters
+    def _declare_axis(self) -> AxisParams:
+        flat, problems = {}, []
+        for key, spec in specs(AxisParams).items():
+            desc = ParameterDescriptor(name=key, type=_TYPES[spec.kind], read_only=True,
+                                       description=f'{spec.doc} [{spec.unit or "-"}]'
+                                       + (f' one of: {", ".join(spec.choices)}' if spec.choices else ''))
+            if spec.kind is float and spec.lo is not None and spec.hi is not None:
+                desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi),
+                                                                step=0.0)]
+            elif spec.kind is int and spec.lo is not None and spec.hi is not None:
+                desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+            try:
+                self.declare_parameter(key, _PTYPES[spec.kind], desc)
+                flat[key] = self.get_parameter(key).value
+            except ParameterUninitializedException:
+                problems.append(f"missing key '{key}' ({spec.unit or spec.kind.__name__}: {spec.doc})")
+            except InvalidParameterTypeException as exc:
+                problems.append(f"key '{key}': wrong type ({exc}); expected {spec.kind.__name__}")
+            except InvalidParameterValueException as exc:
+                problems.append(f"key '{key}': {exc}; range [{spec.lo}, {spec.hi}] {spec.unit}")
+        if problems:
+            raise ConfigError('axis parameters (give a params file: --ros-args --params-file config/azimuth.yaml):'
+                              + ''.join(f'\n  {p}' for p in problems))
+        try:
+            return params_from_flat(flat, AxisParams, source=f'node {self.get_name()} parameters')
+        except ParamError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def node_param(self, name: str, default: Any, doc: str, unit: str = '', lo: float | None = None,
+                   hi: float | None = None, read_only: bool = True, choices: tuple | None = None) -> Any:
+        kind = type(default)
+        desc = ParameterDescriptor(name=name, read_only=read_only,
+                                   description=f'{doc} [{unit or "-"}]'
+                                   + (f' one of: {", ".join(choices)}' if choices else ''))
+        if kind is float and lo is not None and hi is not None:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        elif kind is int and lo is not None and hi is not None:
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        try:
+            value = self.declare_parameter(name, default, desc).value
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            raise ConfigError(f"parameter '{name}': {exc}") from None
+        if choices and value not in choices:
+            raise ConfigError(f"parameter '{name}' must be one of {', '.join(choices)}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"parameter '{name}' is not finite")
+        return value
+
+    def on_shutdown(self) -> None:
+        """Called once when the node stops (publish a last status, close files)."""
+
+    # --------------------------------------------------------------- status
+    def make_status(self, msg_type, topic: str) -> None:
+        self.status_pub = self.create_publisher(msg_type, topic, STATUS_QOS)
+        self._status_type = msg_type
+
+    def publish_status(self, t_ns: int, force: bool = False) -> None:
+        """Status once per second of sim time, and at once after a rejection (fault)."""
+        if self.status_pub is None:
+            return
+        fault = any(g.fault for g in self.input_guards)
+        if not (force or fault or self._last_status_ns < 0 or t_ns - self._last_status_ns >= 1_000_000_000):
+            return
+        self._last_status_ns = t_ns
+        m = self._status_type()
+        m.header.stamp = stamp(t_ns)
+        m.node = self.get_name()
+        m.mode = self.mode
+        m.fault = fault
+        m.safe_stop = bool(self.silent)
+        m.inputs = [g.name for g in self.input_guards]
+        m.rejected = [int(g.rejected) for g in self.input_guards]
+        reasons = [g.last_reason for g in self.input_guards if g.last_reason]
+        m.last_reason = reasons[-1] if reasons else ''
+        m.cycles = int(self.cycles)
+        m.deadline_misses = int(self.deadline_misses)
+        m.max_lateness = float(self.max_lateness)
+        self.status_pub.publish(m)
+        for g in self.input_guards:
+            g.fault = False
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: Callable | None = None) -> int:
+    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM), exit 0; a configuration error exits 2."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    try:
+        node = factory()
+        prof = None
+        if os.environ.get('GMRT_PROFILE_DIR'):
+            import cProfile
+            prof = cProfile.Profile()
+            prof.enable()
+        try:
+            if spin is not None:
+                spin(node)
+            else:
+                rclpy.spin(node)
+        finally:
+            if prof is not None:
+                prof.disable()
+                prof.dump_stats(os.path.join(os.environ['GMRT_PROFILE_DIR'], f'{node.get_name()}.prof'))
+    except ConfigError as exc:
+        print(f'[{getattr(node, "get_name", lambda: "node")()}] configuration error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except Exception:   # noqa: BLE001 - report and fail
+        traceback.print_exc()
+        return 1
+    finally:
+        if node is not None:
+            try:
+                node.on_shutdown()
+            except Exception:   # noqa: BLE001
+                pass
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+def wall() -> float:
+    return time.monotonic()
+
+
+def graph_rates_param(node: GraphNode):
+    """Declare the graph's rate parameters on `node` and return (Rates, {controller: period ns}).
+
+    Every node declares the same ones, so that all compute the same time grid.
+    """
+    from gmrt_common.graph import Rates, base_tick, controller_period
+    p = node.axis
+    ex = node.node_param('exchange_rate', 500.0, 'plant <-> drive exchange rate', 'Hz', 1.0, 100000.0)
+    st = node.node_param('state_rate', 100.0, 'rate of plant/state and drive/state', 'Hz', 0.1, 100000.0)
+    wr = node.node_param('wind_rate', 20.0, 'wind sample rate', 'Hz', 0.1, 100000.0)
+    cr = node.node_param('clock_rate', 100.0, '/clock publication rate', 'Hz', 0.1, 100000.0)
+    names = node.node_param('controllers', ['position_loop', 'lqg'],
+                            'controllers of the graph (their tick periods set the base tick grid)')
+    periods = {c: controller_period(p, c) for c in names}
+    try:
+        rates = Rates.from_hz(p.sim.h, ex, base_tick(list(periods.values()) + [controller_period(p, 'position_loop')]),
+                              st, wr, cr)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    return rates, periods
+
+
+def spin_hot(node: Node, hot: list | None = None, service_period: float = 0.02,
+             until: Callable[[], bool] | None = None) -> None:
+    """Spin `node`, serving the `hot` subscriptions (default: all) through a small rcl wait set of their own.
+
+    rclpy's executor rebuilds its wait set and walks every entity (parameter
+    services, timers) for each callback, which costs more than the physics of
+    an exchange interval. The lockstep inputs are taken and dispatched here
+    directly (the same callbacks the executor would call); everything else
+    (services, timers, the other subscriptions) is served by the executor
+    between them, at least every `service_period` seconds.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    ctx = node.context
+    if hot is None:
+        hot = list(node.subscriptions)
+    ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
+    timeout_ns = int(service_period * 1e9)
+    last_service = time.monotonic()
+    try:
+        while ctx.ok() and not (until is not None and until()):
+            ws.clear_entities()
+            for s in hot:
+                ws.add_subscription(s.handle)
+            with ctx.handle:
+                ws.wait(timeout_ns)
+            got = False
+            for i, s in enumerate(hot):
+                if ws.is_ready('subscription', i):
+                    while True:
+                        with s.handle:
+                            taken = s.handle.take_message(s.msg_type, s.raw)
+                        if taken is None:
+                            break
+                        got = True
+                        s.callback(taken[0])
+            now = time.monotonic()
+            if not got or now - last_service >= service_period:
+                last_service = now
+                executor.spin_once(timeout_sec=0.0)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.1)

@@ -1,0 +1,219 @@
+"""The plant node: mechanics, motor friction, backlash and hardware limits of one axis.
+
+    ros2 run gmrt_plant plant --ros-args --params-file config/azimuth.yaml
+
+Subscribes drive/current (gmrt_msgs/DriveCurrent, one waveform per exchange
+interval) and wind/torque (gmrt_msgs/WindTorque). Publishes plant/measurement
+(exchange rate), plant/encoder (every base controller tick), plant/state (state
+rate), plant/status and /clock.
+
+Lockstep (mode: lockstep): the plant publishes measurement k, waits for the
+drive's waveform for interval k (and the wind samples it covers), integrates,
+publishes measurement k + 1. Real time (mode: realtime): it integrates interval
+k at wall time t0 + (k + 1) x exchange period with whatever waveform has
+arrived; a waveform that has not is a deadline miss (the last current is held).
+The physics is :class:`gmrt_plant.plant_core.PlantLogic`.
+"""
+from __future__ import annotations
+
+import gc
+import math
+import time
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rosgraph_msgs.msg import Clock
+
+from gmrt_common.graph import TOPICS
+from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, graph_rates_param, run_node,
+                                  spin_hot, stamp, stamp_ns)
+from gmrt_msgs.msg import DriveCurrent, Measurement, PlantState, Status, WindTorque
+from gmrt_plant.plant_core import PlantLogic
+from gmrt_sim.effects import effective
+
+__all__ = ['PlantNode', 'main']
+
+
+class PlantNode(GraphNode):
+    def __init__(self):
+        super().__init__('plant')
+        self.rates, _ = graph_rates_param(self)
+        self.p = effective(self.axis)
+        limit = self.node_param('current_limit', 80.0, 'hardware limit of the applied armature current', 'A',
+                                0.1, 1e4)
+        self.wind_input = self.node_param('use_wind', True, 'wait for / use wind/torque samples')
+        init = self.node_param('initial_state', [0.0], 'initial mechanics state (rad, rad/s; [0.0]: rest at theta0)')
+        theta0 = self.node_param('theta0', 0.0, 'axis angle at rest (used without initial_state)', 'rad', -10.0, 10.0)
+        self.duration = self.node_param('duration', 0.0, 'stop after this much sim time (0: run on)', 's', 0.0, 1e9)
+        self.autostart = self.node_param('autostart', True, 'start at once (false: wait for parameter start)')
+        self.node_param('start', False, 'set true to start (with autostart false)', read_only=False)
+        self.node_param('reset_interlocks', False, 'set true to clear latched trips (operator reset)',
+                        read_only=False)
+        try:
+            self.logic = PlantLogic(self.p, self.rates, limit, init if len(init) > 1 else None, theta0,
+                                    wind_expected=self.wind_input)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        self.input_guards = [self.logic.current_guard, self.logic.wind_guard]
+        self.frame = self.axis.axis
+        self.n_end = (int(round(self.duration * 1e9)) // self.rates.exchange) if self.duration > 0 else None
+        self.pub_meas = self.create_publisher(Measurement, TOPICS['measurement'], LOCKSTEP_QOS)
+        self.pub_enc = self.create_publisher(Measurement, TOPICS['encoder'], LOCKSTEP_QOS)
+        self.pub_state = self.create_publisher(PlantState, TOPICS['plant_state'], LOCKSTEP_QOS)
+        self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.make_status(Status, TOPICS['plant_status'])
+        self.pending: dict[int, object] = {}
+        self.hot = [self.create_subscription(DriveCurrent, TOPICS['current'], self.on_current, LOCKSTEP_QOS)]
+        if self.wind_input:
+            self.hot.append(self.create_subscription(WindTorque, TOPICS['wind'], self.on_wind, LOCKSTEP_QOS))
+        self.add_on_set_parameters_callback(self.on_params)
+        self.started = False
+        self.finished = False
+        if self.autostart:
+            self.start()
+
+    # ------------------------------------------------------------ control
+    def on_params(self, params) -> SetParametersResult:
+        for prm in params:
+            if prm.name == 'start' and prm.value and not self.started:
+                # start after the callback returns (publishing from inside it is allowed but keep it short)
+                self.create_timer(0.0, self._start_once)
+            elif prm.name == 'reset_interlocks' and prm.value:
+                self.logic.core.reset_interlocks()
+        return SetParametersResult(successful=True)
+
+    def _start_once(self) -> None:
+        if not self.started:
+            self.start()
+
+    def start(self) -> None:
+        self.started = True
+        self.publish_sample()
+        if self.mode == 'lockstep':
+            self.try_advance()
+
+    # ---------------------------------------------------------- inputs
+    def on_current(self, msg: DriveCurrent) -> None:
+        k = int(msg.step)
+        if k < self.logic.k:
+            return
+        if abs(msg.dt - self.p.sim.h) > 1e-12:
+            self.logic.current_guard.reject(f'drive/current: dt {msg.dt} s, expected sim.h {self.p.sim.h} s')
+            self.pending[k] = None
+        else:
+            self.pending[k] = msg.current
+        if self.mode == 'lockstep' and self.started:
+            self.try_advance()
+
+    def on_wind(self, msg: WindTorque) -> None:
+        self.logic.put_wind(int(msg.index), msg.torque)
+        if self.mode == 'lockstep' and self.started:
+            self.try_advance()
+
+    # ------------------------------------------------------------ stepping
+    def try_advance(self) -> None:
+        lg = self.logic
+        while not self.finished and lg.k in self.pending and lg.has_wind_for(lg.k):
+            cur = self.pending.pop(lg.k)
+            lg.advance(None if cur is None else cur)
+            self.cycles += 1
+            self.publish_sample()
+
+    def publish_sample(self) -> None:
+        """Publish sample k (state, encoder, clock, status; the measurement last).
+
+        With a duration, the run covers [0, duration): the sample at t = duration only
+        closes the record (state, clock, status) and asks nobody for more.
+        """
+        lg, r = self.logic, self.rates
+        k = lg.k
+        t_ns = k * r.exchange
+        final = self.n_end is not None and k >= self.n_end
+        m = lg.core.measure()
+        msg = Measurement()
+        msg.header.stamp = stamp(t_ns)
+        msg.header.frame_id = self.frame
+        msg.step = k
+        msg.tacho_a, msg.tacho_b = m.tacho_a, m.tacho_b
+        msg.current_a, msg.current_b = m.current_a, m.current_b
+        msg.encoder_counts, msg.encoder_angle = m.encoder_counts, m.encoder_angle
+        msg.interlock = m.interlock
+        if r.is_state(k):
+            s = lg.core.state_dict()
+            st = PlantState()
+            st.header.stamp = msg.header.stamp
+            st.header.frame_id = self.frame
+            st.step = k
+            for f in ('theta_m', 'omega_m', 'theta_g', 'omega_g', 'theta_c', 'omega_c', 'theta_uc', 'omega_uc',
+                      'current', 'tau_friction', 'tau_wind', 'delta_mesh'):
+                setattr(st, f, s[f])
+            st.in_gap = s['in_gap']
+            st.interlock = s['interlock']
+            self.pub_state.publish(st)
+        if r.is_clock(k) or final:
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+        if final:
+            self.finished = True
+            self.publish_status(t_ns, force=True)
+            self.get_logger().info(f'run complete: {t_ns / 1e9:g} s of sim time')
+            return
+        if t_ns % r.tick == 0:
+            self.pub_enc.publish(msg)
+        self.publish_status(t_ns)
+        # the drive's input last: everything of sample k is out before the drive can answer
+        self.pub_meas.publish(msg)
+
+    def on_shutdown(self) -> None:
+        self.publish_status(self.logic.k * self.rates.exchange, force=True)
+
+    # ------------------------------------------------------------ real time
+    def spin_realtime(self) -> None:
+        """Pace on the wall clock: interval k is integrated at t0 + (k + 1) x exchange period."""
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(self)
+        while not self.started and rclpy.ok():
+            ex.spin_once(timeout_sec=0.05)
+        dt = self.rates.exchange / 1e9
+        gc.disable()                      # a collection pause is a missed deadline; collect when idle
+        t0 = time.monotonic()
+        lg = self.logic
+        try:
+            while rclpy.ok() and not self.finished:
+                deadline = t0 + (lg.k + 1) * dt
+                while True:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0.0:
+                        break
+                    if remaining > 2e-4:
+                        ex.spin_once(timeout_sec=remaining - 1e-4)
+                    else:
+                        time.sleep(remaining)
+                late = time.monotonic() - deadline
+                self.max_lateness = max(self.max_lateness, late)
+                cur = self.pending.pop(lg.k, None)
+                for old in [i for i in self.pending if i < lg.k]:
+                    del self.pending[old]
+                if cur is None or late > dt:
+                    self.deadline_misses += 1
+                lg.advance(cur, missing=cur is None)
+                self.cycles += 1
+                self.publish_sample()
+                if lg.k % 200 == 0:
+                    gc.collect(0)
+        finally:
+            gc.enable()
+            ex.remove_node(self)
+
+
+def _spin(node: PlantNode) -> None:
+    if node.mode == 'realtime':
+        node.spin_realtime()
+    spin_hot(node, node.hot)
+
+
+def main(args=None) -> int:
+    return run_node(PlantNode, args, spin=_spin)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

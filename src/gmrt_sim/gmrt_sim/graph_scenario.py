@@ -1,0 +1,211 @@
+"""Scenario files of the node graph (config/scenarios/*.yaml), ROS-free.
+
+A scenario says what drives one run of the graph: the parameter set, the
+duration, the initial condition, the controller (and scheduled swaps), the
+pointing reference, the velocity-loop test input, the wind, and the graph's
+rates and mode. `gmrt up`, the in-process runner and `gmrt replay` read the
+same file; a bag stores it (custom data ``scenario``), so a bag alone says
+how it was made. Every key::
+
+    name: sidereal_wind            # identifier
+    description: ...               # free text
+    params: ../azimuth.yaml        # axis parameter file, relative to this file (or absolute)
+    overrides: {}                  # {dotted key: value} applied to the parameter set
+    duration: 300.0                # s of sim time
+    initial: tracking              # rest | tracking (steady motion of the reference's rate)
+    theta0: 0.0                    # rad, axis angle at rest (initial: rest)
+    controller: position_loop      # position_loop | lqg | none (DAC held at 0 V)
+    switches: []                   # [{t: 120.0, controller: lqg}, ...] scheduled swaps (s of sim time)
+    reference: {kind: ramp, rate: 7.27220521664e-05}   # gmrt_position_loop.commands.from_spec
+    test_input: {kind: zero}       # signal at the velocity-loop test input (V)
+    wind: null                     # or {mean_speed: m/s, turbulence: 1, torque_coefficient: N m/(m/s)^2, seed: int}
+    graph:                         # rates and mode (all optional, these are the defaults)
+      mode: lockstep               # lockstep | realtime
+      exchange_rate: 500.0         # Hz, plant <-> drive
+      state_rate: 100.0            # Hz, plant/state and drive/state
+      wind_rate: 20.0              # Hz
+      clock_rate: 100.0            # Hz, /clock
+      tacho_mode: hold             # hold | linear: the tacho over an exchange interval
+      current_limit: 80.0          # A, the plant's hardware current limit
+      input_timeout: 2.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
+      nodes: [plant, drive, position_loop, lqg, command_source, wind]
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_common.params import ParamError, load_params, replace
+from gmrt_position_loop.commands import from_spec
+
+__all__ = ['GraphSettings', 'GraphScenario', 'load_scenario', 'scenario_from_dict', 'ALL_NODES',
+           'ScenarioError']
+
+ALL_NODES = ('plant', 'drive', 'position_loop', 'lqg', 'command_source', 'wind')
+_CONTROLLERS = ('position_loop', 'lqg', 'none')
+
+
+class ScenarioError(ValueError):
+    """A scenario file is wrong; the message names the key and the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GraphSettings:
+    mode: str = 'lockstep'
+    exchange_rate: float = 500.0
+    state_rate: float = 100.0
+    wind_rate: float = 20.0
+    clock_rate: float = 100.0
+    tacho_mode: str = 'hold'
+    current_limit: float = 80.0
+    input_timeout: float = 2.0
+    nodes: tuple[str, ...] = ALL_NODES
+
+
+@dataclasses.dataclass(frozen=True)
+class GraphScenario:
+    name: str
+    description: str
+    params_file: str
+    overrides: dict
+    params: AxisParams
+    duration: float
+    initial: str
+    theta0: float
+    controller: str
+    switches: tuple[tuple[float, str], ...]
+    reference: dict
+    test_input: dict
+    wind: dict | None
+    graph: GraphSettings
+    source: str = '<dict>'
+
+    def to_dict(self) -> dict:
+        """The scenario as a plain mapping (parameter file path absolute), e.g. for a bag's custom data."""
+        d = {'name': self.name, 'description': self.description, 'params': self.params_file,
+             'overrides': dict(self.overrides), 'duration': self.duration, 'initial': self.initial,
+             'theta0': self.theta0, 'controller': self.controller,
+             'switches': [{'t': t, 'controller': c} for t, c in self.switches],
+             'reference': dict(self.reference), 'test_input': dict(self.test_input),
+             'wind': None if self.wind is None else dict(self.wind),
+             'graph': {**dataclasses.asdict(self.graph), 'nodes': list(self.graph.nodes)}}
+        return d
+
+    def with_(self, **changes) -> 'GraphScenario':
+        return dataclasses.replace(self, **changes)
+
+    def with_graph(self, **changes) -> 'GraphScenario':
+        return dataclasses.replace(self, graph=dataclasses.replace(self.graph, **changes))
+
+    def has(self, node: str) -> bool:
+        return node in self.graph.nodes
+
+
+def load_scenario(path: str | Path) -> GraphScenario:
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(f'{path}: cannot read scenario ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path}: not valid YAML: {exc}') from None
+    return scenario_from_dict(doc, base=path.parent, source=str(path))
+
+
+def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
+                       params: AxisParams | None = None) -> GraphScenario:
+    """Validate a scenario mapping. `params`: use this parameter set instead of the file's (replay --against)."""
+    if not isinstance(doc, dict):
+        raise ScenarioError(f'{source}: expected a mapping of scenario keys')
+    doc = copy.deepcopy(doc)
+    known = {'name', 'description', 'params', 'overrides', 'duration', 'initial', 'theta0', 'controller',
+             'switches', 'reference', 'test_input', 'wind', 'graph'}
+    extra = set(doc) - known
+    if extra:
+        raise ScenarioError(f'{source}: unknown key(s) {", ".join(sorted(extra))}; allowed: {", ".join(sorted(known))}')
+
+    def need(key, kind, default=None):
+        if key not in doc:
+            if default is None:
+                raise ScenarioError(f"{source}: missing key '{key}'")
+            return default
+        v = doc[key]
+        if kind is float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ScenarioError(f"{source}: key '{key}' must be a finite number, got {v!r}")
+            return float(v)
+        if not isinstance(v, kind):
+            raise ScenarioError(f"{source}: key '{key}' must be a {kind.__name__}, got {v!r}")
+        return v
+
+    name = need('name', str)
+    pfile = need('params', str)
+    ppath = Path(pfile)
+    if not ppath.is_absolute():
+        ppath = (Path(base) / ppath).resolve()
+    overrides = need('overrides', dict, {}) or {}
+    try:
+        p = params if params is not None else load_params(ppath)
+        if overrides:
+            p = replace(p, overrides, source=f'{source}: overrides')
+    except ParamError as exc:
+        raise ScenarioError(str(exc)) from None
+    duration = need('duration', float)
+    if duration <= 0:
+        raise ScenarioError(f"{source}: 'duration' must be positive, got {duration}")
+    initial = need('initial', str, 'rest')
+    if initial not in ('rest', 'tracking'):
+        raise ScenarioError(f"{source}: 'initial' must be rest or tracking, got {initial!r}")
+    controller = need('controller', str, 'position_loop')
+    if controller not in _CONTROLLERS:
+        raise ScenarioError(f"{source}: 'controller' must be one of {', '.join(_CONTROLLERS)}, got {controller!r}")
+    switches = []
+    for i, sw in enumerate(need('switches', list, []) or []):
+        if not isinstance(sw, dict) or set(sw) != {'t', 'controller'}:
+            raise ScenarioError(f"{source}: switches[{i}] must be {{t: seconds, controller: name}}")
+        if sw['controller'] not in _CONTROLLERS:
+            raise ScenarioError(f"{source}: switches[{i}].controller must be one of {', '.join(_CONTROLLERS)}")
+        switches.append((float(sw['t']), str(sw['controller'])))
+    for key in ('reference', 'test_input'):
+        spec = doc.get(key) or {'kind': 'zero'}
+        try:
+            from_spec(spec)
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: '{key}': {exc}") from None
+        doc[key] = spec
+    wind = doc.get('wind')
+    if wind is not None:
+        req = {'mean_speed', 'turbulence', 'torque_coefficient', 'seed'}
+        if not isinstance(wind, dict) or set(wind) != req:
+            raise ScenarioError(f"{source}: 'wind' must have exactly the keys {', '.join(sorted(req))}")
+    g = doc.get('graph') or {}
+    if not isinstance(g, dict):
+        raise ScenarioError(f"{source}: 'graph' must be a mapping")
+    fields = {f.name: f for f in dataclasses.fields(GraphSettings)}
+    bad = set(g) - set(fields)
+    if bad:
+        raise ScenarioError(f"{source}: graph: unknown key(s) {', '.join(sorted(bad))}; allowed: {', '.join(fields)}")
+    if 'nodes' in g:
+        g['nodes'] = tuple(g['nodes'])
+        unknown = set(g['nodes']) - set(ALL_NODES)
+        if unknown:
+            raise ScenarioError(f"{source}: graph.nodes: unknown node(s) {', '.join(sorted(unknown))}")
+    settings = GraphSettings(**g)
+    if settings.mode not in ('lockstep', 'realtime'):
+        raise ScenarioError(f"{source}: graph.mode must be lockstep or realtime, got {settings.mode!r}")
+    if settings.tacho_mode not in ('hold', 'linear'):
+        raise ScenarioError(f"{source}: graph.tacho_mode must be hold or linear")
+    if wind is not None and 'wind' not in settings.nodes:
+        raise ScenarioError(f"{source}: 'wind' is set but graph.nodes has no wind node")
+    return GraphScenario(name=name, description=str(doc.get('description', '')), params_file=str(ppath),
+                         overrides=dict(overrides), params=p, duration=duration, initial=initial,
+                         theta0=need('theta0', float, 0.0) if 'theta0' in doc else 0.0,
+                         controller=controller, switches=tuple(switches), reference=dict(doc['reference']),
+                         test_input=dict(doc['test_input']), wind=None if wind is None else dict(wind),
+                         graph=settings, source=source)

@@ -1,0 +1,316 @@
+"""The drive of the node graph, ROS-free: counter-torque card, MCC current PI, SCR amplifier, armature.
+
+The current loop closes at ~333 Hz, far above any rate a ROS graph exchanges
+at, so the drive owns everything electrical: the card (lead/lag, velocity
+loop), the MCC PI with the amplifier saturation, the current-command clamp,
+and the armature circuit. Per exchange interval it takes
+
+* the measured tacho (V) - the velocity feedback, and the back-EMF speed
+  (omega_m = tacho / k_tacho) - held over the interval, or extrapolated
+  linearly from the last two samples (``tacho_mode='linear'``);
+* the velocity-loop input per step h: the applied DAC demand (held from tick
+  to tick) plus the test input, limited (effects.speed_saturation) and
+  delayed (effects.delay) exactly as in :class:`gmrt_sim.batch.Simulator`;
+
+and returns the armature current for each step h (its mean over the step,
+from an integrator state reset every interval), which the plant integrates.
+The sub-system is built from the same blocks as the monolithic
+:func:`gmrt_sim.analog.analog_system` and stepped by the same kernel.
+
+Safe stop: :meth:`DriveCore.safe_stop` ramps the velocity-loop input to zero at
+``safe_stop_rate`` (V/s) and holds it there until :meth:`resume`.
+"""
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_common.discrete import discretize
+from gmrt_common.kernel import Config, advance
+from gmrt_plant.motor import armature_block
+from gmrt_sim.effects import v_cmd_limit  # the one rule (module-level import: no cycle)
+from gmrt_velocity_loop.current_loop import mcc_block, v5_limit
+from gmrt_velocity_loop.velocity_loop import ct_card_block
+
+__all__ = ['DriveCore', 'drive_system', 'INPUTS', 'OUTPUTS', 'STATES']
+
+#: inputs: velocity-loop input (V), tacho feedback (V), back-EMF speed (rad/s), current-command hold (V)
+INPUTS = ('V_d', 'V_tacho', 'omega_m', 'V_cmd_hold')
+OUTPUTS = ('I_a', 'q', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free')
+#: the drive's states in the order of `initial_state`
+STATES = ('I_a', 'v5', 'v6', 'w', 'z')
+
+
+def drive_system(p: AxisParams, clamped: bool = False, saturated: bool = False) -> ct.StateSpace:
+    """The drive sub-system of one mode: card + MCC + armature + a current integrator q (A s)."""
+    if p.sim.motors != 'equivalent':
+        raise NotImplementedError("the node graph runs sim.motors: equivalent; the 'pair' topology is "
+                                  "available in the batch simulator only")
+    card = ct_card_block(p.velocity_loop, clamped=clamped)
+    mcc = mcc_block(p.current_loop, saturated=saturated)
+    arm = armature_block(p.motor)
+    integ = ct.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], states=['q'], inputs=['I_a'], outputs=['q'],
+                  name='charge')
+    return ct.interconnect([card, mcc, arm, integ], inplist=list(INPUTS), inputs=list(INPUTS),
+                           outlist=list(OUTPUTS), outputs=list(OUTPUTS), check_unused=False, name='drive')
+
+
+class DriveCore:
+    """Drive stepping by exchange intervals of `n_sub` steps of h."""
+
+    def __init__(self, p: AxisParams, n_sub: int, tacho_mode: str = 'hold',
+                 initial_state: np.ndarray | None = None, safe_stop_rate: float = 2.0):
+        if tacho_mode not in ('hold', 'linear'):
+            raise ValueError(f"tacho_mode must be 'hold' or 'linear', got {tacho_mode!r}")
+        self.p = p
+        self.h = p.sim.h
+        self.n_sub = int(n_sub)
+        self.tacho_mode = tacho_mode
+        self.safe_stop_rate = float(safe_stop_rate)
+        mats, labels = [], None
+        for m in range(4):
+            s = drive_system(p, clamped=bool(m & 1), saturated=bool(m & 2))
+            labels = labels or tuple(s.state_labels)
+            mats.append((s.C, s.D) + discretize(s.A, s.B, self.h))
+        self.C, self.D, self.Phi, self.Gam = (np.ascontiguousarray(np.stack(z)) for z in zip(*mats))
+        self.state_labels = labels
+        self.ix = {'I_a': labels.index('armature_I_a'), 'v5': labels.index('mcc_v5'),
+                   'v6': labels.index('mcc_v6'), 'w': labels.index('ct_card_w'),
+                   'z': labels.index('ct_card_z'), 'q': labels.index('charge_q')}
+        cfg = Config()
+        cfg.clamp(v_cmd_limit(p), OUTPUTS.index('V_cmd_free'), INPUTS.index('V_cmd_hold'))
+        cfg.saturation(v5_limit(p.current_loop), self.ix['v5'], OUTPUTS.index('dv5_free'))
+        self.cfg = cfg
+        self.k_tacho = p.motor.k_tacho
+        ss = p.effects.speed_saturation
+        self.v_limit = ss.V_max if ss.enabled else math.inf
+        dl = p.effects.delay
+        self.d_steps = int(round(dl.seconds / self.h)) if dl.enabled else 0
+        self.hist = np.zeros(self.d_steps + self.n_sub)   # velocity-loop input history (delay line)
+        self.x = np.zeros(len(labels))
+        if initial_state is not None and len(initial_state):
+            init = np.asarray(initial_state, dtype=float)
+            if init.shape != (len(STATES),):
+                raise ValueError(f'initial_state: expected {len(STATES)} values ({", ".join(STATES)}), got {init.size}')
+            for name, v in zip(STATES, init):
+                self.x[self.ix[name]] = v
+        self.u = np.zeros((self.n_sub, len(INPUTS)))
+        self.y = np.zeros((self.n_sub, len(OUTPUTS)))
+        self.xr = np.zeros((self.n_sub, len(labels)))
+        self.modes = np.zeros(self.n_sub, dtype=np.int64)
+        self.frac = (np.arange(self.n_sub) + 0.5) / self.n_sub
+        self.prev_tacho: float | None = None
+        self.stopping = False
+        self.stop_level = 0.0
+        self.k = 0
+        self.last_input = 0.0
+        self.last_mode = 0
+        self.last_y = self.C[0] @ self.x
+
+    # ------------------------------------------------------------ safe stop
+    def safe_stop(self) -> None:
+        """Start ramping the velocity-loop input to zero from its present value."""
+        if not self.stopping:
+            self.stopping = True
+            self.stop_level = self.last_input
+
+    def resume(self) -> None:
+        self.stopping = False
+
+    # ------------------------------------------------------------------ step
+    def step(self, tacho: float, demand: float, test: np.ndarray | float = 0.0) -> np.ndarray:
+        """One exchange interval: tacho (V) measured at its start, DAC demand (V), test input per step (V).
+
+        Returns the armature current (A) per step h: the mean of I_a over each step.
+        """
+        n = self.n_sub
+        u = self.u
+        if self.stopping:
+            lvl = self.stop_level
+            ramp = lvl - math.copysign(self.safe_stop_rate * self.h, lvl) * np.arange(1, n + 1)
+            total = np.maximum(ramp, 0.0) if lvl > 0 else np.minimum(ramp, 0.0)
+            self.stop_level = float(total[-1])
+        else:
+            total = demand + np.asarray(test, dtype=float) * np.ones(n)
+            np.clip(total, -self.v_limit, self.v_limit, out=total)
+        hist = self.hist
+        if self.d_steps:
+            hist[:-n] = hist[n:]
+            hist[-n:] = total
+            u[:, 0] = hist[:n]
+        else:
+            u[:, 0] = total
+        if self.tacho_mode == 'linear' and self.prev_tacho is not None:
+            tach = tacho + (tacho - self.prev_tacho) * self.frac
+            u[:, 1] = tach
+            u[:, 2] = tach / self.k_tacho
+        else:
+            u[:, 1] = tacho
+            u[:, 2] = tacho / self.k_tacho
+        self.prev_tacho = tacho
+        x = self.x
+        x[self.ix['q']] = 0.0
+        advance(x, u, self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx, self.y, self.xr, 1,
+                self.modes)
+        q = self.y[:, OUTPUTS.index('q')]
+        cur = np.empty(n)
+        cur[0] = q[0]
+        cur[1:] = np.diff(q)
+        cur /= self.h
+        self.last_input = float(u[-1, 0])
+        self.last_mode = int(self.modes[-1])
+        self.last_y = self.y[-1].copy()
+        self.k += 1
+        return cur
+
+    # ------------------------------------------------------------------ state
+    def state(self, name: str) -> float:
+        return float(self.x[self.ix[name]])
+
+    def state_dict(self) -> dict:
+        """The DriveState message fields."""
+        y = self.last_y
+        return {'demand': self.last_input, 'v_cmd': float(y[OUTPUTS.index('V_cmd')]),
+                'e_a': float(y[OUTPUTS.index('E_a')]), 'i_a': self.state('I_a'), 'v5': self.state('v5'),
+                'v6': self.state('v6'), 'w': self.state('w'), 'z': self.state('z'),
+                'clamped': bool(self.last_mode & 1), 'saturated': bool(self.last_mode & 2),
+                'safe_stop': self.stopping}
+
+
+class DriveLogic:
+    """What the drive node does, ROS-free (the node and the in-process runner share it).
+
+    Per base tick (the finest controller grid, :attr:`Rates.tick`): apply a
+    pending or scheduled controller swap (only on the swap grid, where every
+    controller ticks: the 10 Hz grid of the position loop), take the active
+    controller's demand if it ticks now - validated: NaN, Inf or beyond the DAC
+    range is rejected, counted and the last good demand held - and report which
+    controller drives the loop. Per exchange interval: validate the tacho and
+    step the core with the test-input chunk of the tick.
+
+    `periods`: {controller name: tick period (ns)} of the controllers whose demand
+    topics the drive listens to; ``none`` (the DAC held at 0 V, the seed's
+    velocity-loop tests) is always allowed.
+    """
+
+    def __init__(self, p: AxisParams, rates, periods: dict[str, int], controller: str = 'position_loop',
+                 tacho_mode: str = 'hold', initial_state=None, initial_command: float = 0.0,
+                 safe_stop_rate: float = 2.0, schedule: tuple[tuple[float, str], ...] = (),
+                 test_expected: bool = True):
+        from gmrt_common.graph import CONTROLLER_NONE, InputGuard, swap_grid
+        self.rates = rates
+        self.core = DriveCore(p, rates.n_sub, tacho_mode, initial_state, safe_stop_rate)
+        self.none = CONTROLLER_NONE
+        self.periods = dict(periods)
+        self.allowed = tuple(self.periods) + (CONTROLLER_NONE,)
+        self.swap_grid = swap_grid(self.periods.values())
+        ok, reason = self.check_controller(controller)
+        if not ok:
+            raise ValueError(reason)
+        self.active = controller
+        self.pending: str | None = None
+        self.schedule = sorted((int(round(t * 1e9)), name) for t, name in schedule)
+        for _, name in self.schedule:
+            ok, reason = self.check_controller(name)
+            if not ok:
+                raise ValueError(f'controller schedule: {reason}')
+        dac = p.position_loop.dac_range
+        self.demand_guard = InputGuard('demand', -dac, dac, 'V')
+        self.test_guard = InputGuard('command/test_input', -dac, dac, 'V')
+        tmax = 2.0 * p.motor.k_tacho * p.limits.speed_max
+        self.tacho_guard = InputGuard('plant/measurement', -tmax, tmax, 'V')
+        self.applied = float(initial_command)
+        self.applied_by = controller
+        self.applied_fault = False
+        self.test_expected = test_expected
+        self.chunk = np.zeros(rates.steps_per_tick)
+        self.tacho = 0.0
+        self.silent = False
+
+    # ------------------------------------------------------------- swapping
+    def check_controller(self, name) -> tuple[bool, str]:
+        if not isinstance(name, str) or name not in self.allowed:
+            return False, (f"controller must be one of {', '.join(self.allowed)}; got {name!r} "
+                           f"(the running graph is unchanged)")
+        return True, ''
+
+    def request(self, name: str) -> tuple[bool, str]:
+        """A swap requested while running: refused with a reason, or taken at the next swap-grid tick."""
+        ok, reason = self.check_controller(name)
+        if ok:
+            self.pending = name
+        return ok, reason
+
+    def controller_for_tick(self, t_ns: int) -> str:
+        """The controller that drives from tick t_ns on (applies a pending or due scheduled swap)."""
+        if t_ns % self.swap_grid == 0:
+            while self.schedule and self.schedule[0][0] <= t_ns:
+                self.active = self.schedule.pop(0)[1]
+            if self.pending is not None:
+                self.active, self.pending = self.pending, None
+        return self.active
+
+    def needs_demand(self, t_ns: int) -> bool:
+        """True if the active controller ticks at t_ns (the drive waits for its demand in lockstep)."""
+        return self.active != self.none and t_ns % self.periods[self.active] == 0
+
+    # ----------------------------------------------------------------- tick
+    def begin_tick(self, t_ns: int, demand: float | None, silent: bool = False) -> tuple[float, str, bool]:
+        """Apply the demand for base tick t_ns (after :meth:`controller_for_tick`).
+
+        `demand`: the active controller's demand stamped t_ns if it ticks now (None: missing);
+        `silent`: its input went silent past the timeout - safe stop (ramp to zero).
+        Returns (applied demand V, controller it came from, fault flag).
+        """
+        self.applied_fault = False
+        if silent:
+            self.core.safe_stop()
+            self.silent = True
+            self.applied = self.core.stop_level
+            self.applied_by = 'safe_stop'
+            return self.applied, self.applied_by, False
+        if self.silent:
+            self.silent = False
+            self.core.resume()
+        if self.active == self.none:
+            self.applied = 0.0
+        elif self.needs_demand(t_ns):
+            if demand is not None and self.demand_guard.check(demand):
+                self.applied = float(demand)
+            else:
+                self.applied_fault = True     # hold the last good demand
+                if demand is None:
+                    self.demand_guard.reject('demand: missing')
+        self.applied_by = self.active
+        return self.applied, self.applied_by, self.applied_fault
+
+    def apply_late(self, demand: float) -> None:
+        """Real time: the active controller's demand arrived after its tick began; apply it from now on."""
+        if self.demand_guard.check(demand):
+            self.applied = float(demand)
+        else:
+            self.applied_fault = True
+
+    def put_test_chunk(self, samples) -> None:
+        """The test-input chunk of the present tick (held from the last good sample if rejected)."""
+        arr = np.asarray(samples, dtype=float)
+        if arr.shape != self.chunk.shape:
+            self.test_guard.reject(f'command/test_input: {arr.size} samples, expected {self.chunk.size}')
+            self.chunk = np.full(self.chunk.shape, self.chunk[-1])
+        elif self.test_guard.check_array(arr):
+            self.chunk = arr.copy()
+        else:
+            self.chunk = np.full(self.chunk.shape, self.chunk[-1])
+
+    # ------------------------------------------------------------- interval
+    def interval(self, k: int, tacho: float) -> np.ndarray:
+        """Step interval k with the tacho measured at its start; returns the current waveform (A)."""
+        if self.tacho_guard.check(tacho):
+            self.tacho = float(tacho)
+        r = self.rates
+        i0 = (k % r.per_tick) * r.n_sub
+        test = self.chunk[i0:i0 + r.n_sub] if self.test_expected else 0.0
+        return self.core.step(self.tacho, self.applied, test)
