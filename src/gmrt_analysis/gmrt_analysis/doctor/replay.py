@@ -1,0 +1,371 @@
+"""Drive the model with a recording's inputs and predict what was measured.
+
+Velocity-loop tests: the recorded test input (V) drives the card with the DAC
+held at 0 (``controller='none'``); position-loop tests: the recorded
+reference (rad, at the 10 Hz ticks) drives the classical position loop. The
+test input is replayed from its spec (the function generator's settings) when
+the recording carries one that agrees with the recorded samples, from the
+samples otherwise (zero-order hold for piecewise-constant signals, PCHIP for
+smooth ones).
+
+:class:`SimCache` keeps one simulator per parameter set and shares the analog
+model (8 modes, expm) between parameter sets that differ only in effects the
+kernel takes as settings (friction, backlash, clamps, delay, quantization):
+that is what makes thousands of fits affordable.
+"""
+from __future__ import annotations
+
+import collections
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from gmrt_common.axis_params import AxisParams
+from gmrt_common.params import replace
+from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.discrete import discretize
+from gmrt_sim.analog import AnalogModel
+from gmrt_sim.batch import Scenario, Simulator
+from gmrt_sim.effects import effective, v_cmd_limit
+
+from .recording import ANALOG, Recording
+from .signals import SampledInput, TickReference, input_from_spec
+
+__all__ = ['SimCache', 'Prediction', 'Replayer', 'resolve']
+
+
+def resolve(p: AxisParams) -> AxisParams:
+    """`p` with the current-loop bandwidth effect resolved into current_loop.forward_gain (and switched off).
+
+    Candidates are fitted on the resolved set, so that changing another parameter
+    does not silently re-solve the loop gain.
+    """
+    if p.effects.current_loop_bandwidth.enabled:
+        p = replace(effective(p), {'effects.current_loop_bandwidth.enabled': False})
+    return p
+
+
+def _model_key(p: AxisParams):
+    return (p.motor, p.current_loop, p.velocity_loop, p.mechanics, p.sim)
+
+
+#: parameters whose every entry in the continuous mode matrices is affine in the
+#: parameter ('lin') or in its reciprocal ('inv') (checked numerically before use)
+AFFINE = {'motor.R_m': 'lin', 'motor.K_t': 'lin', 'mechanics.J_uc': 'inv', 'mechanics.J_c': 'inv',
+          'mechanics.K_ad': 'lin', 'mechanics.K_gp': 'lin', 'current_loop.forward_gain': 'lin'}
+_GROUPS = ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim')
+
+
+def _tf(kind: str, v: float) -> float:
+    return 1.0 / v if kind == 'inv' else v
+
+
+class _Family:
+    """A base analog model and its exact directional derivatives along :data:`AFFINE`
+    parameters: the analog model of a parameter deviation then costs an affine
+    combination of the continuous mode matrices and one expm per mode, instead
+    of python-control's interconnection of every block in every mode."""
+
+    def __init__(self, model0: AnalogModel):
+        self.m0 = model0
+        self.p0 = model0.p
+        self.h = model0.h
+        self.dirs: dict = {}
+
+    def _value(self, p: AxisParams, key: str) -> float:
+        grp, leaf = key.split('.')
+        return float(getattr(getattr(p, grp), leaf))
+
+    def direction(self, key: str):
+        if key in self.dirs:
+            return self.dirs[key]
+        kind = AFFINE[key]
+        v0 = self._value(self.p0, key)
+        pts = (v0 * 1.05, v0 * 1.12)
+        try:
+            m1 = AnalogModel.build(replace(self.p0, {key: pts[0]}), self.h)
+            m2 = AnalogModel.build(replace(self.p0, {key: pts[1]}), self.h)
+        except ValueError:
+            self.dirs[key] = None
+            return None
+        u0, u1, u2 = _tf(kind, v0), _tf(kind, pts[0]), _tf(kind, pts[1])
+        d, ok = [], True
+        for name in 'ABCD':
+            a, b, c = getattr(self.m0, name), getattr(m1, name), getattr(m2, name)
+            if a.shape != b.shape or a.shape != c.shape:
+                ok = False
+                break
+            dd = (b - a) / (u1 - u0)
+            scale = np.maximum(np.maximum(np.abs(a), np.abs(b)), np.abs(c))
+            if np.any(np.abs(a + (u2 - u0) * dd - c) > 1e-7 * scale + 1e-12 * (np.max(np.abs(c)) + 1e-300)):
+                ok = False
+                break
+            d.append(dd)
+        self.dirs[key] = tuple(d) if ok else None
+        return self.dirs[key]
+
+    def model(self, p: AxisParams) -> AnalogModel | None:
+        """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
+        if p.sim != self.p0.sim:
+            return None
+        changes = {}
+        for grp in _GROUPS[:-1]:
+            a, b = getattr(self.p0, grp), getattr(p, grp)
+            if a == b:
+                continue
+            for f in dataclasses.fields(a):
+                va, vb = getattr(a, f.name), getattr(b, f.name)
+                if va != vb:
+                    key = f'{grp}.{f.name}'
+                    if key not in AFFINE:
+                        return None
+                    changes[key] = (va, vb)
+        M = [getattr(self.m0, name).copy() for name in 'ABCD']
+        for key, (va, vb) in changes.items():
+            d = self.direction(key)
+            if d is None:
+                return None
+            kind = AFFINE[key]
+            du = _tf(kind, vb) - _tf(kind, va)
+            for i in range(4):
+                M[i] += du * d[i]
+        A, B, C, D = (np.ascontiguousarray(x) for x in M)
+        Phi = np.empty_like(self.m0.Phi)
+        Gam = np.empty_like(self.m0.Gam)
+        for m in range(A.shape[0]):
+            Phi[m], Gam[m] = discretize(A[m], B[m], self.h)
+        return dataclasses.replace(self.m0, p=p, A=A, B=B, C=C, D=D, Phi=Phi, Gam=Gam)
+
+
+class SimCache:
+    """Simulators by parameter set, sharing analog models between sets with the same physics.
+
+    The first parameter set requested is the base: deviations from it along
+    :data:`AFFINE` parameters get their analog model from :class:`_Family`;
+    anything else is built by :class:`gmrt_sim.batch.Simulator` itself.
+    """
+
+    def __init__(self, maxsize: int = 48, fast: bool = True):
+        self.maxsize = maxsize
+        self.fast = fast
+        self._models: collections.OrderedDict = collections.OrderedDict()
+        self._sims: collections.OrderedDict = collections.OrderedDict()
+        self._family: _Family | None = None
+        self._template: Simulator | None = None
+        self.builds = 0
+        self.fast_builds = 0
+        self.runs = 0
+
+    def get(self, p: AxisParams) -> Simulator:
+        sim = self._sims.get(p)
+        if sim is not None:
+            self._sims.move_to_end(p)
+            return sim
+        pe = effective(p)
+        key = _model_key(pe)
+        base = self._models.get(key)
+        if base is None:
+            model = None
+            if self.fast and self._family is not None and p.sim.load == self._family.p0.sim.load:
+                model = self._family.model(pe)
+            if model is None:
+                sim = Simulator(p)
+                self.builds += 1
+                if self._template is None:
+                    self._template = sim
+                    if self.fast:
+                        self._family = _Family(sim.model)
+            else:
+                sim = copy.copy(self._template)
+                sim.params, sim.p, sim.model = p, pe, model
+                sim.cfg = sim._config()
+                self.fast_builds += 1
+            self._models[key] = sim
+            if len(self._models) > self.maxsize:
+                self._models.popitem(last=False)
+        else:
+            self._models.move_to_end(key)
+            # same analog model, other kernel settings: re-derive only what depends on them
+            sim = copy.copy(base)
+            sim.params, sim.p = p, pe
+            sim.cfg = sim._config()
+        self._sims[p] = sim
+        if len(self._sims) > 4 * self.maxsize:
+            self._sims.popitem(last=False)
+        return sim
+
+
+class _Memo:
+    """A test signal evaluated once for the simulator's (always identical) time grid."""
+
+    def __init__(self, f):
+        self.f = f
+        self._key = None
+        self._val = None
+        for attr in ('rate', 'start'):
+            if hasattr(f, attr):
+                setattr(self, attr, getattr(f, attr))
+
+    def __call__(self, t):
+        if np.ndim(t) == 0:
+            return self.f(t)
+        t = np.asarray(t)
+        key = (t.shape, float(t[0]), float(t[-1])) if t.size else (t.shape,)
+        if key != self._key:
+            self._key, self._val = key, np.asarray(self.f(t), dtype=float) * np.ones(t.shape)
+        return self._val
+
+
+@dataclasses.dataclass
+class Prediction:
+    """What the model predicts for a recording's measured outputs (on the recording's time bases)."""
+
+    analog: dict[str, np.ndarray]        # at rec.t
+    encoder: np.ndarray | None           # rad at rec.t_tick (as the model's encoder reads it)
+    theta_tick: np.ndarray | None        # rad at rec.t_tick, unquantized dish position
+    demand: np.ndarray | None            # V at rec.t_tick
+    aux: dict[str, np.ndarray]           # omega_m, E_a, V_cmd_free at rec.t (for the regimes)
+    params: AxisParams
+
+    def measured_like(self, names) -> dict[str, np.ndarray]:
+        out = {}
+        for n in names:
+            if n in self.analog:
+                out[n] = self.analog[n]
+            elif n == 'encoder':
+                out[n] = self.encoder
+            elif n == 'demand':
+                out[n] = self.demand
+        return out
+
+
+class Replayer:
+    """Replays one recording through any parameter set."""
+
+    def __init__(self, rec: Recording, p: AxisParams, cache: SimCache | None = None):
+        self.rec = rec
+        self.p0 = p
+        self.cache = cache or SimCache()
+        self.notes: list[str] = []
+        T = p.position_loop.T
+        h = p.sim.h
+        ends = [float(rec.times(n)[-1]) for n in rec.analog] + ([float(rec.t[-1])] if rec.t is not None else [])
+        if rec.t_tick is not None:
+            ends.append(rec.t_tick[-1] + T)
+        self.duration = math.ceil(max(ends) / T - 1e-6) * T
+        # record at the DAQ rate when every analog time base is on it and it fits the
+        # simulator's grid; else at h (and interpolate)
+        self.record_every = h
+        if rec.t is not None:
+            dts = {round(float(np.median(np.diff(rec.times(n)))), 12) for n in rec.analog}
+            dt = rec.dt if not dts else min(dts)
+            n, m = dt / h, T / dt
+            if (abs(n - round(n)) < 1e-6 and abs(m - round(m)) < 1e-6 and round(n) >= 1
+                    and all(abs(d / dt - round(d / dt)) < 1e-6 for d in dts)):
+                self.record_every = round(n) * h
+        self.test_input = self._test_input()
+        self._memo = _Memo(self.test_input) if self.test_input is not None else None
+        self.reference = None
+        if rec.loop == 'position':
+            self.reference = TickReference(rec.t_tick, rec.theta_ref)
+        self.initial = rec.meta.get('initial', 'rest')
+        if self.initial not in ('rest', 'tracking'):
+            self.initial = 'rest'
+        self.theta0 = self._theta0(p)
+
+    # ----------------------------------------------------------- inputs
+    def _test_input(self):
+        rec = self.rec
+        if rec.loop != 'velocity':
+            return None
+        spec = rec.meta.get('test_input_spec')
+        if spec:
+            try:
+                f = input_from_spec(spec)
+                ti = rec.times('test_input')
+                u = np.asarray(f(ti), dtype=float) * np.ones(ti.size)
+            except (ValueError, TypeError) as exc:
+                self.notes.append(f'test-input spec ignored ({exc}); replaying the recorded samples')
+            else:
+                d = np.abs(u - rec.test_input)
+                noise = 1.4826 * np.median(np.abs(np.diff(rec.test_input, 2))) / math.sqrt(6.0)
+                tol = 6.0 * noise + 1e-3 * (np.max(np.abs(rec.test_input)) + 1e-9)
+                agree = float(np.mean(d <= tol))
+                if agree >= 0.98:
+                    self.notes.append(f'test input replayed from its spec ({spec.get("kind")}); '
+                                      f'{100 * agree:.1f} % of the recorded samples agree with it')
+                    return f
+                self.notes.append(f'test-input spec disagrees with the recorded samples '
+                                  f'(only {100 * agree:.1f} % agree); replaying the samples')
+        s = SampledInput(rec.times('test_input'), rec.test_input)
+        self.notes.append(f'test input replayed from the recorded samples ({s.mode})')
+        return s
+
+    def _theta0(self, p: AxisParams) -> float:
+        rec = self.rec
+        q = p.effects.quantization
+        lsb = encoder_lsb(q.encoder_bits) if q.enabled else 0.0
+        if rec.encoder is not None:
+            return float(rec.encoder[0]) + 0.5 * lsb
+        if rec.theta_ref is not None:
+            return float(rec.theta_ref[0])
+        return 0.0
+
+    def scenario(self) -> Scenario:
+        kw = dict(duration=self.duration, record_every=self.record_every, initial=self.initial,
+                  theta0=self.theta0)
+        if self.rec.loop == 'velocity':
+            return Scenario(test_input=self._memo, controller='none', **kw)
+        return Scenario(reference=self.reference, controller='position_loop', **kw)
+
+    # ----------------------------------------------------------- run
+    def run(self, p: AxisParams, theta0: float | None = None) -> Prediction:
+        sim = self.cache.get(p)
+        self.cache.runs += 1
+        sc = self.scenario()
+        if theta0 is not None:
+            sc.theta0 = theta0
+        res = sim.run(sc)
+        rec = self.rec
+        analog, aux = {}, {}
+        if rec.t is not None:
+            cache: dict = {}
+            for name in ANALOG:
+                if name in rec.analog:
+                    tt = rec.times(name)
+                    key = id(tt)
+                    if key not in cache:
+                        cache[key] = self._index(res.t, tt)
+                    analog[name] = self._at(res.t, res.signal(name), tt, cache[key])
+            idx = self._index(res.t, rec.t)
+            for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
+                aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
+            aux['V_cmd_limit'] = np.full(rec.t.size, v_cmd_limit(sim.p))
+            aux['E_max'] = np.full(rec.t.size, sim.p.current_loop.E_max)
+        enc = theta = dem = None
+        if rec.t_tick is not None:
+            j = np.clip(np.round(rec.t_tick / sim.T).astype(int), 0, res.t_tick.size - 1)
+            enc = res.encoder[j]
+            dem = res.demand[j]
+            th = res.signal('theta_c')
+            theta = np.interp(rec.t_tick, np.r_[0.0, res.t], np.r_[sc.theta0, th])
+        return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
+
+    @staticmethod
+    def _index(t_sim: np.ndarray, t_rec: np.ndarray):
+        """Row indices of t_rec in t_sim when every recorded instant is a simulator row, else None."""
+        dt = t_sim[0]
+        i = np.round(t_rec / dt).astype(int) - 1
+        if i.min() < 0 or i.max() >= t_sim.size:
+            return None
+        if np.max(np.abs(t_sim[i] - t_rec)) > 1e-6 * dt:
+            return None
+        return i
+
+    @staticmethod
+    def _at(t_sim, y, t_rec, idx):
+        if idx is not None:
+            return y[idx]
+        return np.interp(t_rec, t_sim, y)
