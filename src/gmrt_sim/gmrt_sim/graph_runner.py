@@ -205,8 +205,8 @@ class GraphRunner:
                 rec.add(T_enc, t_ns, *row)
                 t = seconds(t_ns)
                 if sc.has('command_source'):
-                    ref = ref_rec[t_ns] if ref_rec is not None else reference_at(ref_src, t_ns)
-                    chunk = (np.asarray(test_rec[t_ns], dtype=float) if test_rec is not None
+                    ref = ref_rec[t_ns] if ref_rec is not None and t_ns in ref_rec else reference_at(ref_src, t_ns)
+                    chunk = (np.asarray(test_rec[t_ns], dtype=float) if test_rec is not None and t_ns in test_rec
                              else test_chunk(test_src, t_ns, r.h, r.steps_per_tick))
                     rec.add(TOPICS['reference'], t_ns, j, ref)
                     rec.add(TOPICS['test_input'], t_ns, j, seconds(r.h), chunk)

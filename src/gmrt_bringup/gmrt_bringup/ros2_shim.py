@@ -1,0 +1,256 @@
+"""A small `ros2` for environments without ros2cli (it is not on PyPI).
+
+    ros2 run <package> <executable> [args...]        as ros2run: <prefix>/lib/<package>/<executable>
+    ros2 param list <node>
+    ros2 param get <node> <name>
+    ros2 param set <node> <name> <value>             value parsed as YAML, like ros2cli
+    ros2 param describe <node> <name>
+    ros2 node list
+    ros2 topic list [-t]
+
+`bin/ros2` runs a real ros2cli instead when one is installed elsewhere on PATH.
+Output and exit codes follow ros2cli's where they overlap.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+__all__ = ['main']
+
+_TYPE_NAMES = {1: 'Boolean', 2: 'Integer', 3: 'Double', 4: 'String', 5: 'Byte values', 6: 'Boolean values',
+               7: 'Integer values', 8: 'Double values', 9: 'String values'}
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(args.package)
+    except PackageNotFoundError:
+        print(f'Package not found: {args.package}', file=sys.stderr)
+        return 1
+    libdir = os.path.join(prefix, 'lib', args.package)
+    path = os.path.join(libdir, args.executable)
+    if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        have = sorted(f for f in os.listdir(libdir) if os.access(os.path.join(libdir, f), os.X_OK)) \
+            if os.path.isdir(libdir) else []
+        print(f"No executable found: '{args.executable}' in package '{args.package}'"
+              + (f" (available: {', '.join(have)})" if have else ''), file=sys.stderr)
+        return 1
+    cmd = [path] + list(args.argv)
+    if args.prefix:
+        import shlex
+        cmd = shlex.split(args.prefix) + cmd
+    sys.stdout.flush()
+    os.execvp(cmd[0], cmd)
+    return 0   # not reached
+
+
+def _node_name(name: str) -> str:
+    return name if name.startswith('/') else '/' + name
+
+
+def _value_from_text(text: str):
+    """ros2cli's rule: the value is YAML (true -> bool, 1 -> int, 1.0 -> float, [1.0, 2.0] -> array, else str)."""
+    import yaml
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    try:
+        v = yaml.safe_load(text)
+    except yaml.YAMLError:
+        v = text
+    pv = ParameterValue()
+    if isinstance(v, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
+    elif isinstance(v, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
+    elif isinstance(v, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+    elif isinstance(v, list) and v and all(isinstance(x, bool) for x in v):
+        pv.type, pv.bool_array_value = ParameterType.PARAMETER_BOOL_ARRAY, v
+    elif isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+        pv.type, pv.integer_array_value = ParameterType.PARAMETER_INTEGER_ARRAY, v
+    elif isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(x) for x in v]
+    elif isinstance(v, list) and v and all(isinstance(x, str) for x in v):
+        pv.type, pv.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, v
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, text if not isinstance(v, str) else v
+    return pv
+
+
+def _value_text(pv) -> str | None:
+    t = pv.type
+    if t == 0:
+        return None
+    kind = _TYPE_NAMES.get(t, 'Unknown')
+    field = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value', 5: 'byte_array_value',
+             6: 'bool_array_value', 7: 'integer_array_value', 8: 'double_array_value',
+             9: 'string_array_value'}[t]
+    v = getattr(pv, field)
+    if t >= 5:
+        return f'{kind} are: {list(v)}'
+    return f'{kind} value is: {v}'
+
+
+class _Client:
+    def __init__(self, timeout: float):
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        self.rclpy = rclpy
+        self.node = rclpy.create_node(f'_ros2_shim_{os.getpid()}')
+        self.timeout = timeout
+
+    def call(self, srv_type, name: str, request):
+        cli = self.node.create_client(srv_type, name)
+        t0 = time.monotonic()
+        while not cli.wait_for_service(timeout_sec=0.1):
+            if time.monotonic() - t0 > self.timeout:
+                return None
+        fut = cli.call_async(request)
+        self.rclpy.spin_until_future_complete(self.node, fut, timeout_sec=self.timeout)
+        return fut.result() if fut.done() else None
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+    def wait_discovery(self, seconds: float = 1.0) -> None:
+        """Spin at least `seconds`, and on until the graph has stopped growing for half a second."""
+        t0 = time.monotonic()
+        last, changed = -1, t0
+        while True:
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+            now = time.monotonic()
+            n = len(self.node.get_node_names_and_namespaces()) + len(self.node.get_topic_names_and_types())
+            if n != last:
+                last, changed = n, now
+            if now - t0 >= seconds and now - changed >= 1.0 or now - t0 > max(seconds, 10.0):
+                return
+
+
+def _param(args: argparse.Namespace) -> int:
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+    node = _node_name(args.node)
+    c = _Client(args.timeout)
+    try:
+        if args.verb == 'list':
+            req = ListParameters.Request()
+            res = c.call(ListParameters, f'{node}/list_parameters', req)
+            if res is None:
+                print(f'Node not found: {node}', file=sys.stderr)
+                return 1
+            for n in sorted(res.result.names):
+                print(f'  {n}')
+            return 0
+        if args.verb == 'get':
+            res = c.call(GetParameters, f'{node}/get_parameters', GetParameters.Request(names=[args.name]))
+            if res is None:
+                print(f'Node not found: {node}', file=sys.stderr)
+                return 1
+            text = _value_text(res.values[0]) if res.values else None
+            if text is None:
+                print(f'Parameter not set: {args.name}', file=sys.stderr)
+                return 1
+            print(text)
+            return 0
+        if args.verb == 'describe':
+            res = c.call(DescribeParameters, f'{node}/describe_parameters',
+                         DescribeParameters.Request(names=[args.name]))
+            if res is None or not res.descriptors:
+                print(f'Node not found or no parameter: {node} {args.name}', file=sys.stderr)
+                return 1
+            d = res.descriptors[0]
+            print(f'Parameter name: {d.name}\n  Type: {_TYPE_NAMES.get(d.type, d.type)}\n  Description: {d.description}')
+            for r in d.floating_point_range:
+                print(f'  Constraints:\n    Min value: {r.from_value}\n    Max value: {r.to_value}')
+            for r in d.integer_range:
+                print(f'  Constraints:\n    Min value: {r.from_value}\n    Max value: {r.to_value}')
+            if d.read_only:
+                print('  Read only: true')
+            return 0
+        if args.verb == 'set':
+            req = SetParameters.Request(parameters=[Parameter(name=args.name, value=_value_from_text(args.value))])
+            res = c.call(SetParameters, f'{node}/set_parameters', req)
+            if res is None:
+                print(f'Node not found: {node}', file=sys.stderr)
+                return 1
+            r = res.results[0]
+            if r.successful:
+                print('Set parameter successful')
+                return 0
+            print('Setting parameter failed' + (f': {r.reason}' if r.reason else ''))
+            return 1
+    finally:
+        c.close()
+    return 2
+
+
+def _node_list(args) -> int:
+    c = _Client(args.timeout)
+    try:
+        c.wait_discovery(args.spin_time)
+        for name, ns in sorted(c.node.get_node_names_and_namespaces()):
+            if name.startswith('_ros2_shim_'):
+                continue
+            print(f'{ns.rstrip("/")}/{name}')
+    finally:
+        c.close()
+    return 0
+
+
+def _topic_list(args) -> int:
+    c = _Client(args.timeout)
+    try:
+        c.wait_discovery(args.spin_time)
+        for name, types in sorted(c.node.get_topic_names_and_types()):
+            print(f'{name} [{", ".join(types)}]' if args.show_types else name)
+    finally:
+        c.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='ros2', description='ros2 (gmrt-servo shim: run, param, node list, topic list)')
+    sub = ap.add_subparsers(dest='command', required=True)
+    r = sub.add_parser('run', help='run an executable of a package')
+    r.add_argument('--prefix', help='prefix command, e.g. "gdb -ex run --args"')
+    r.add_argument('package')
+    r.add_argument('executable')
+    r.add_argument('argv', nargs=argparse.REMAINDER)
+    p = sub.add_parser('param', help='parameters of a running node')
+    psub = p.add_subparsers(dest='verb', required=True)
+    for verb, extra in (('list', []), ('get', ['name']), ('describe', ['name']), ('set', ['name', 'value'])):
+        q = psub.add_parser(verb)
+        q.add_argument('node')
+        for e in extra:
+            q.add_argument(e)
+        q.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the node (default 5)')
+    n = sub.add_parser('node')
+    nsub = n.add_subparsers(dest='verb', required=True)
+    nl = nsub.add_parser('list')
+    nl.add_argument('--spin-time', type=float, default=3.0)
+    nl.add_argument('--timeout', type=float, default=5.0)
+    t = sub.add_parser('topic')
+    tsub = t.add_subparsers(dest='verb', required=True)
+    tl = tsub.add_parser('list')
+    tl.add_argument('-t', '--show-types', action='store_true')
+    tl.add_argument('--spin-time', type=float, default=3.0)
+    tl.add_argument('--timeout', type=float, default=5.0)
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.command == 'run':
+        if args.argv and args.argv[0] == '--':
+            args.argv = args.argv[1:]
+        return _run(args)
+    if args.command == 'param':
+        return _param(args)
+    if args.command == 'node':
+        return _node_list(args)
+    return _topic_list(args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
