@@ -40,8 +40,10 @@ class Diagnosis:
         return None
 
     def as_json(self) -> dict:
+        best = self.best
         return {'verdict': self.verdict, 'located': self.located,
                 'hypotheses': [h.as_json() for h in self.hypotheses],
+                'indistinguishable_from': list(best.indistinguishable) if best is not None else [],
                 'replay': self.notes, 'seconds': self.seconds, 'simulations': self.n_sims}
 
 
@@ -52,10 +54,11 @@ def _check_compatible(rec: Recording, p: AxisParams) -> None:
 
 
 def diagnose(rec: Recording, config: AxisParams, progress=None,
-             candidates: list[Candidate] | None = None) -> Diagnosis:
+             candidates: list[Candidate] | None = None, jobs: int = 1) -> Diagnosis:
     """Run the doctor on a validated recording with the user's parameter set `config`.
 
-    `progress(fraction, note)` is called along the way.
+    `progress(fraction, note)` is called along the way; `jobs` > 1 fits the
+    candidates in that many forked worker processes.
     """
     t0 = time.monotonic()
     tick = progress or (lambda frac, note='': None)
@@ -69,21 +72,68 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     sigma = noise_floors(rec, nominal)
     split = Split(rec)
     obj = Objective(rec, sigma, split)
+    if rec.loop == 'position':
+        rp.fit_theta0(p, lambda pred: obj.cost(pred, 'train'))
+        nominal = rp.run(p)
+        sigma = noise_floors(rec, nominal)
+        obj = Objective(rec, sigma, split)
     located, plot = locate(rec, nominal, sigma, obj)
     tick(0.05, 'located')
     cands = library() if candidates is None else candidates
     fits: list[FitResult] = []
-    share = 0.9 / max(len(cands), 1)
-    for i, c in enumerate(cands):
-        base = 0.05 + i * share
+    if jobs > 1 and len(cands) > 1 and _can_fork():
+        fits = _fit_parallel(cands, p, rp, obj, nominal, jobs, tick)
+    else:
+        share = 0.9 / max(len(cands), 1)
+        for i, c in enumerate(cands):
+            base = 0.05 + i * share
 
-        def sub(frac, base=base, name=c.name):
-            tick(base + share * min(max(frac, 0.0), 1.0), name)
+            def sub(frac, base=base, name=c.name):
+                tick(base + share * min(max(frac, 0.0), 1.0), name)
 
-        fits.append(fit_candidate(c, p, rp, obj, nominal, progress=sub))
+            fits.append(fit_candidate(c, p, rp, obj, nominal, progress=sub))
     tick(0.95, 'scoring')
     hyps, verdict = rank(fits, nominal, obj, located)
     tick(1.0, 'done')
+    n_sims = cache.runs + sum(f.n_sims for f in fits if getattr(f, '_remote', False))
     return Diagnosis(verdict=verdict, located=located, hypotheses=hyps, recording=rec, config=config,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=list(rp.notes),
-                     seconds=time.monotonic() - t0, n_sims=cache.runs)
+                     seconds=time.monotonic() - t0, n_sims=n_sims)
+
+
+# ------------------------------------------------------------------ parallel fits
+#: the work of one diagnosis, inherited by forked workers (never pickled)
+_WORK: dict = {}
+#: rough relative cost per candidate, to hand the longest out first
+_COST = {'inertia': 5, 'stiffness': 5, 'coulomb_friction': 4, 'backlash': 4, 'delay': 3, 'motor_resistance': 3,
+         'torque_constant': 3, 'current_loop_bandwidth': 3, 'current_saturation': 2, 'quantization': 2}
+
+
+def _can_fork() -> bool:
+    import multiprocessing as mp
+    return 'fork' in mp.get_all_start_methods()
+
+
+def _fit_one(i: int):
+    from .threads import single_threaded_blas
+    single_threaded_blas()
+    w = _WORK
+    c = w['cands'][i]
+    f = fit_candidate(c, w['p'], w['rp'], w['obj'], w['nominal'])
+    f._remote = True
+    return i, f
+
+
+def _fit_parallel(cands, p, rp, obj, nominal, jobs, tick):
+    import multiprocessing as mp
+    _WORK.update(cands=cands, p=p, rp=rp, obj=obj, nominal=nominal)
+    order = sorted(range(len(cands)), key=lambda i: -_COST.get(cands[i].name, 1))
+    out: list = [None] * len(cands)
+    try:
+        with mp.get_context('fork').Pool(min(jobs, len(cands))) as pool:
+            for k, (i, f) in enumerate(pool.imap_unordered(_fit_one, order)):
+                out[i] = f
+                tick(0.05 + 0.9 * (k + 1) / len(cands), f.name)
+    finally:
+        _WORK.clear()
+    return out

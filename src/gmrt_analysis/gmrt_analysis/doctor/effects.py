@@ -364,7 +364,8 @@ class Deviation(Candidate):
     def grid(self, p):
         pts = []
         for q in self.params:
-            for f in (0.5, 0.67, 0.8, 0.9, 1.12, 1.25, 1.5, 2.0):
+            for f in ((0.5, 0.67, 0.8, 0.9, 1.12, 1.25, 1.5, 2.0) if len(self.params) == 1 else
+                      (0.55, 0.7, 0.85, 1.18, 1.4, 1.8)):
                 v = self.nominal(p)
                 v[q.name] = f
                 pts.append(v)
@@ -421,6 +422,9 @@ class MotorResistance(Deviation):
         super().__init__('motor_resistance', 'armature resistance R_m off its measured value (motors vary, seed 2.3.3)',
                          'large currents (the amplifier voltage limit) and the current-loop dynamics',
                          ('motor.R_m',), lo=0.2, hi=5.0, units=('ohm',))
+        # on the amplifier rail the kernel's response is not continuous in R_m (docs/doctor.md,
+        # "Limits"): a multi-resolution search, not gradients
+        self.method = 'zoom'
 
 
 class TorqueConstant(Deviation):

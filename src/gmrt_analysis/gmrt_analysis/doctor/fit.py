@@ -294,13 +294,16 @@ def _ls_search(params, ev, grid, nominal_v, c_nom, tick):
     starts = sorted([(c, g) for g, c in grid] + [(c_nom, nominal_v)], key=lambda x: x[0])
     best_v, best_c = dict(starts[0][1]), starts[0][0]
     tried = 0
+    z_first = None
     for c0, g in starts[:2]:
-        if tried and (c0 > 1.5 * best_c + 50.0):
-            break
+        z_here = to_z({**nominal_v, **g})
+        if tried and (c0 > 1.5 * best_c + 50.0 or np.max(np.abs(z_here - z_first)) < 0.15):
+            break                      # a second start only for a comparable, distant basin
+        z_first = z_here if z_first is None else z_first
         z0 = np.clip(to_z({**nominal_v, **g}), 1e-6, 1 - 1e-6)
         try:
             r = scipy.optimize.least_squares(f, z0, jac=jac, bounds=(0.0, 1.0), method='trf',
-                                             x_scale=1.0, max_nfev=6 + 4 * k, xtol=1e-3, ftol=1e-4)
+                                             x_scale=1.0, max_nfev=6 + 2 * k, xtol=1e-3, ftol=1e-4)
         except (ValueError, np.linalg.LinAlgError):
             continue
         tried += 1
@@ -373,8 +376,12 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
         w = {**v, q.name: q.from_z(z[i] + dz)}
         r2 = cand.report(p, w)
         G[:, i] = [(r2[nm] - res.params[nm]) / dz for nm in names]
+    # an undetermined internal parameter must not contaminate a determined physical one
+    # (0 x inf): give it a huge finite variance instead
+    cov_z = np.where(np.isfinite(cov_z), cov_z, 0.0) + np.diag(np.where(np.isfinite(np.diag(cov_z)), 0.0, 1e200))
     with np.errstate(invalid='ignore', over='ignore'):
         cov = G @ cov_z @ G.T
+        cov = np.where(np.abs(cov) > 1e150, np.inf, cov)
     sd = {nm: float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) and cov[i, i] >= 0 else math.inf
           for i, nm in enumerate(names)}
     res.sd = sd

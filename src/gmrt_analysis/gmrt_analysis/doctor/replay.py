@@ -313,6 +313,34 @@ class Replayer:
             return float(rec.theta_ref[0])
         return 0.0
 
+    def fit_theta0(self, p: AxisParams, cost) -> float:
+        """Position-loop tests: choose the dish's sub-count starting position.
+
+        The encoder is in the loop, so where inside the first encoder count the dish
+        starts decides the loop's whole sequence of counts (and DAC codes); the first
+        reading only says which count. Candidates: the recorded reference at t = 0 when
+        it lies in that count (a test that starts at rest on its reference), and 16
+        evenly spaced positions in the count; the one that replays `p` best (cost(pred))
+        is kept for every candidate effect alike."""
+        rec = self.rec
+        q = p.effects.quantization
+        if rec.loop != 'position' or self.initial != 'rest' or rec.encoder is None or not q.enabled:
+            return self.theta0
+        lsb = encoder_lsb(q.encoder_bits)
+        e0 = float(rec.encoder[0])
+        cands = [e0 + (k + 0.5) * lsb / 16.0 for k in range(16)]
+        if rec.theta_ref is not None and e0 - 1e-12 <= rec.theta_ref[0] < e0 + lsb:
+            cands.insert(0, float(rec.theta_ref[0]))
+        best, best_c = self.theta0, math.inf
+        for th in cands:
+            c = cost(self.run(p, theta0=th))
+            if c < best_c:
+                best, best_c = th, c
+        self.theta0 = best
+        self.notes.append(f'dish start chosen inside the first encoder count: {best:.9f} rad '
+                          f'(count at {e0:.9f} rad, {len(cands)} candidates)')
+        return best
+
     def scenario(self) -> Scenario:
         kw = dict(duration=self.duration, record_every=self.record_every, initial=self.initial,
                   theta0=self.theta0)

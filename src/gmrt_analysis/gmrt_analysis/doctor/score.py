@@ -11,9 +11,10 @@ sum(rho_nominal delta) has mean 0 and variance tau sum(delta^2 sigma_rho^2)
     z = sum_s sum(rho_nominal delta) / sqrt(tau sum_s s_s^2 sum(delta^2))
 
 is standard normal under that null hypothesis; s_s^2, the mean square of the
-candidate's own held-out residual on signal s, stands for the noise variance
-in noise-floor units (about 1; larger, hence conservative, when the candidate
-leaves a mismatch unexplained). A candidate *beats the nominal model by a
+candidate's own held-out residual on signal s (at least 1), stands for the
+noise variance in noise-floor units (about 1; larger, hence conservative,
+when the floor was underestimated or the candidate leaves a mismatch
+unexplained). A candidate *beats the nominal model by a
 significant margin* when both
 
 * z rejects at a family-wise level ALPHA = 1 %, Bonferroni-corrected over the
@@ -25,6 +26,11 @@ significant margin* when both
 The paired t statistic over held-out blocks of the per-block cost drop is
 reported too (it does not assume a noise model, but it is weak when the
 mismatch sits in a few blocks, as saturation does).
+
+Distinguishability: the verdict is compared with every other significant
+candidate by a one-sided Wilcoxon signed-rank test over the held-out blocks'
+costs (robust to a mismatch concentrated in a few blocks); candidates it does
+not beat at 1 % are listed as indistinguishable from it on this recording.
 
 Score (higher is better): the held-out relative gain minus a BIC-like
 complexity penalty, ``1 - J_after/J_before - k ln(N_eff)/N_eff`` with N_eff
@@ -77,6 +83,7 @@ class Hypothesis:
     identifiable: bool
     notes: list
     fit: FitResult | None = None
+    indistinguishable: list = dataclasses.field(default_factory=list)
 
     def as_json(self) -> dict:
         return {'effect': self.effect, 'params': self.params, 'nrmse_before': self.nrmse_before,
@@ -84,7 +91,8 @@ class Hypothesis:
                 'heldout_nrmse_after': self.heldout_nrmse_after, 'score': self.score,
                 'uncertainty': self.sd, 'units': self.units, 'k': self.k, 'status': self.status,
                 'heldout_gain': self.gain, 'z': self.z, 'p_value': self.p_value, 'block_t': self.t_stat,
-                'significant': self.significant, 'identifiable': self.identifiable, 'notes': self.notes}
+                'significant': self.significant, 'identifiable': self.identifiable, 'notes': self.notes,
+                'indistinguishable_from': self.indistinguishable}
 
 
 def nrmse(obj: Objective, rho: dict, names, part: str) -> float:
@@ -143,7 +151,7 @@ def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: di
             r0 = rho0[n][msk]
             d = r0 - f.rho[n][msk]
             num += float(r0 @ d)
-            var += float(np.mean(f.rho[n][msk] ** 2)) * float(d @ d)
+            var += max(float(np.mean(f.rho[n][msk] ** 2)), 1.0) * float(d @ d)
         if var > 0:
             z = num / math.sqrt(max(f.tau, 1.0) * var)
             pval = float(stats.norm.sf(z))
@@ -167,16 +175,21 @@ def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: di
             verdict = hyps[0].effect
         else:
             hyps[0].notes.append('best fit, but not claimed: its parameters are not determined by this recording')
-    # can the winner be told apart from the runner-up?
-    if verdict != 'none' and len(hyps) > 1 and hyps[1].status == 'fitted' and hyps[1].significant:
-        a, b = hyps[0].fit, hyps[1].fit
-        D = obj.block_costs(b.pred, b.rho) - obj.block_costs(a.pred, a.rho)
-        sdD = float(np.std(D, ddof=1))
-        t = float(np.mean(D) / (sdD / math.sqrt(nb))) if sdD > 0 else 0.0
-        pval = float(stats.t.sf(t, nb - 1)) if sdD > 0 else 1.0
-        if pval >= ALPHA:
-            hyps[0].notes.append(f'not distinguishable from {hyps[1].effect} on this recording '
-                                 f'(held-out paired test p = {pval:.2g})')
-        else:
-            hyps[0].notes.append(f'beats the runner-up {hyps[1].effect} on held-out data (p = {pval:.2g})')
+    # can the winner be told apart from the significant runners-up? (Wilcoxon signed-rank over
+    # the held-out blocks: robust to a mismatch concentrated in a few blocks)
+    if verdict != 'none':
+        a = hyps[0].fit
+        ca = obj.block_costs(a.pred, a.rho)
+        for h in hyps[1:]:
+            if h.status != 'fitted' or not h.significant:
+                continue
+            D = obj.block_costs(h.fit.pred, h.fit.rho) - ca
+            D = D[np.abs(D) > 1e-9 * (np.abs(ca) + 1.0)]
+            pval = float(stats.wilcoxon(D, alternative='greater').pvalue) if D.size >= 10 else 1.0
+            if pval >= ALPHA:
+                hyps[0].indistinguishable.append(h.effect)
+                hyps[0].notes.append(f'not distinguishable from {h.effect} on this recording '
+                                     f'(held-out blocks, Wilcoxon p = {pval:.2g})')
+            elif h is hyps[1]:
+                hyps[0].notes.append(f'beats the runner-up {h.effect} on held-out data (Wilcoxon p = {pval:.2g})')
     return hyps, verdict

@@ -1,0 +1,236 @@
+"""The mismatch doctor: bad input, replay, outputs, and a small concealed-effect bench.
+
+The bench here is small (8 cases, fixed seed) to keep the file under ~3
+minutes on two cores; the figures over 44 cases are in docs/doctor.md.
+"""
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gmrt_common.params import load_params, replace
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _one_blas_thread():
+    from gmrt_analysis.doctor.threads import single_threaded_blas
+    single_threaded_blas()
+
+
+def _velocity_recording(n=600, dt=0.01):
+    from gmrt_analysis.doctor.recording import Recording
+    t = (np.arange(n) + 1) * dt
+    return Recording(kind='velocity_step', t=t, analog={'V_tacho': np.sin(t), 'I_a': np.cos(t)},
+                     test_input=(t > 1).astype(float), t_tick=np.arange(n // 10) * 0.1,
+                     encoder=np.zeros(n // 10))
+
+
+# ------------------------------------------------------------------ bad input
+def test_missing_signal_is_named():
+    from gmrt_analysis.doctor.recording import RecordingError
+    rec = _velocity_recording()
+    del rec.analog['V_tacho']
+    with pytest.raises(RecordingError, match='V_tacho'):
+        rec.validate()
+    rec = _velocity_recording()
+    rec.kind = 'position_step'
+    with pytest.raises(RecordingError, match='theta_ref'):
+        rec.validate()
+
+
+def test_gap_backwards_nan_are_named():
+    from gmrt_analysis.doctor.recording import RecordingError
+    rec = _velocity_recording()
+    rec.t = rec.t.copy()
+    rec.t[300:] += 0.5                       # a 0.5 s gap
+    with pytest.raises(RecordingError, match=r'gap of 0\.51 s .* t = 3 s'):
+        rec.validate()
+    rec = _velocity_recording()
+    rec.t = rec.t.copy()
+    rec.t[200] = rec.t[198]                  # time runs backwards
+    with pytest.raises(RecordingError, match='time runs backwards'):
+        rec.validate()
+    rec = _velocity_recording()
+    rec.analog['I_a'] = rec.analog['I_a'].copy()
+    rec.analog['I_a'][123] = np.nan
+    with pytest.raises(RecordingError, match=r'I_a: 1 NaN/inf value\(s\), the first at sample 123 at t = 1\.24 s'):
+        rec.validate()
+    rec = _velocity_recording()
+    rec.encoder = rec.encoder.copy()
+    rec.encoder[5] = np.inf
+    with pytest.raises(RecordingError, match='encoder'):
+        rec.validate()
+
+
+def test_bag_without_needed_topics(tmp_path):
+    from gmrt_analysis.doctor.bagio import read_recording, write_recording
+    from gmrt_analysis.doctor.recording import RecordingError
+    rec = _velocity_recording()
+    rec.test_input = None                    # a velocity-loop test without its test input
+    rec.kind = 'velocity_step'
+    path = write_recording(rec, tmp_path / 'bag')
+    with pytest.raises(RecordingError, match=r'test_input.*missing: test_input'):
+        read_recording(path)
+    with pytest.raises(RecordingError, match='no such recording'):
+        read_recording(tmp_path / 'nothing-here')
+
+
+def _gmrt(*args, cwd=None):
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, '-m', 'gmrt_analysis.cli', *args], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=600)
+
+
+def test_cli_refuses_bad_config_before_any_work(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    axis: azimuth\n    motor: [1, 2\n')
+    out = tmp_path / 'out'
+    r = _gmrt('doctor', str(tmp_path / 'no-such-bag'), '--model', str(bad), '--out', str(out))
+    assert r.returncode == 2
+    assert 'model config refused' in r.stderr and 'not valid YAML' in r.stderr
+    assert not out.exists()
+    # parses, but a value is out of range: also refused, naming the key
+    good = Path(os.environ['GMRT_ROOT']) / 'config' / 'azimuth.yaml'
+    wrong = tmp_path / 'wrong.yaml'
+    wrong.write_text(good.read_text().replace('R_m: 1.828', 'R_m: -1.828'))
+    r = _gmrt('doctor', str(tmp_path / 'no-such-bag'), '--model', str(wrong), '--out', str(out))
+    assert r.returncode == 2 and 'motor.R_m' in r.stderr
+    assert not out.exists()
+    # a good config and a missing recording
+    r = _gmrt('doctor', str(tmp_path / 'no-such-bag'), '--model', str(good), '--out', str(out))
+    assert r.returncode == 2 and 'no such recording' in r.stderr
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ replay and model family
+def test_fast_model_family_is_exact(azimuth):
+    from gmrt_analysis.doctor.replay import SimCache
+    from gmrt_sim.analog import AnalogModel
+    cache = SimCache()
+    cache.get(azimuth)
+    q = replace(azimuth, {'mechanics.J_uc': azimuth.mechanics.J_uc * 1.3, 'mechanics.K_gp': azimuth.mechanics.K_gp * 0.7,
+                          'motor.R_m': 2.2, 'motor.K_t': 0.42, 'current_loop.forward_gain': 5.0})
+    fast = cache.get(q).model
+    full = AnalogModel.build(q)
+    assert cache.fast_builds == 1
+    for name in ('A', 'B', 'C', 'D', 'Phi', 'Gam'):
+        a, b = getattr(fast, name), getattr(full, name)
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
+
+
+def test_nominal_replay_reproduces_a_noise_free_recording(azimuth):
+    """Replaying the truth's own inputs through the truth gives back the recording exactly
+    (from the spec and from the samples)."""
+    from gmrt_analysis.doctor.replay import Replayer
+    from gmrt_analysis.doctor.signals import TESTS
+    from gmrt_analysis.doctor.truth import synthesize
+    rng = np.random.default_rng(0)
+    rec = synthesize(azimuth, 'velocity_step', rng, noise_scale=0.0)
+    rp = Replayer(rec, azimuth)
+    pred = rp.run(azimuth)
+    for n in ('V_tacho', 'I_a', 'V_cmd'):
+        lsb = 2 * 200.0 / 2 ** 16
+        assert np.max(np.abs(pred.analog[n] - rec.analog[n])) <= lsb
+    assert 'spec' in rp.notes[0]
+    rec.meta.pop('test_input_spec')
+    rp = Replayer(rec, azimuth)
+    assert 'samples (zoh)' in rp.notes[0]
+    pred = rp.run(azimuth)
+    assert np.sqrt(np.mean((pred.analog['V_tacho'] - rec.analog['V_tacho']) ** 2)) < 2e-3
+
+
+# ------------------------------------------------------------------ outputs
+@pytest.fixture(scope='module')
+def friction_case(tmp_path_factory, azimuth):
+    from gmrt_analysis.doctor.bagio import write_recording
+    from gmrt_analysis.doctor.truth import draw_truth, synthesize
+    d = tmp_path_factory.mktemp('doctor')
+    rng = np.random.default_rng(7)
+    truth = draw_truth(azimuth, 'coulomb_friction', rng)
+    rec = synthesize(replace(azimuth, truth.changes), 'composite', rng)
+    bag = write_recording(rec, d / 'friction')
+    out = d / 'out'
+    cfg = Path(os.environ['GMRT_ROOT']) / 'config' / 'azimuth.yaml'
+    r = _gmrt('doctor', str(bag), '--model', str(cfg), '--out', str(out))
+    return truth, r, out
+
+
+def test_cli_outputs_complete_and_valid(friction_case):
+    from gmrt_analysis.doctor.effects import CANDIDATES
+    truth, r, out = friction_case
+    assert r.returncode == 0, r.stderr
+    assert 'verdict: coulomb_friction' in r.stdout
+    assert sorted(os.listdir(out)) == ['diagnosis.json', 'model.yaml', 'report.html']   # no temporaries left
+    js = json.loads((out / 'diagnosis.json').read_text())
+    assert js['verdict'] == 'coulomb_friction'
+    assert set(js) >= {'verdict', 'located', 'hypotheses'}
+    hyps = js['hypotheses']
+    assert [h['effect'] for h in hyps][0] == 'coulomb_friction'
+    assert {h['effect'] for h in hyps} == set(CANDIDATES)
+    for h in hyps:
+        assert {'effect', 'params', 'nrmse_before', 'nrmse_after', 'heldout_nrmse_before',
+                'heldout_nrmse_after', 'score'} <= set(h)
+    scores = [h['score'] for h in hyps if h['score'] is not None]
+    assert scores == sorted(scores, reverse=True)
+    best = hyps[0]
+    assert best['heldout_nrmse_after'] < 0.3 * best['heldout_nrmse_before']
+    assert abs(best['params']['T_c'] - truth.magnitude) < 0.05 * truth.magnitude
+    assert js['located']['mismatched_signals']
+    # model.yaml: the input config with the fitted friction switched on; it loads
+    p = load_params(out / 'model.yaml')
+    assert p.effects.coulomb_friction.enabled
+    assert p.effects.coulomb_friction.T_c == pytest.approx(best['params']['T_c'])
+    text = (out / 'model.yaml').read_text()
+    assert 'fitted by gmrt doctor (coulomb_friction)' in text
+    # report.html: self-contained, with the figures inlined
+    page = (out / 'report.html').read_text()
+    assert page.count('data:image/png;base64,') >= 4
+    assert 'src="http' not in page and "href=\"http" not in page
+    assert 'coulomb_friction' in page
+
+
+def test_verdict_none_keeps_the_config(tmp_path, azimuth):
+    from gmrt_analysis.doctor.diagnose import diagnose
+    from gmrt_analysis.doctor.report import write_outputs
+    from gmrt_analysis.doctor.truth import synthesize
+    rec = synthesize(azimuth, 'velocity_step', np.random.default_rng(3))
+    d = diagnose(rec, azimuth, jobs=2)
+    assert d.verdict == 'none'
+    files = write_outputs(d, tmp_path, 'config/azimuth.yaml', 'synthetic')
+    assert load_params(files['model']) == azimuth
+    assert json.loads(files['diagnosis'].read_text())['verdict'] == 'none'
+
+
+def test_unexcited_effect_is_not_claimed(azimuth):
+    """A small velocity step never reaches the current limit: current_saturation is not excited."""
+    from gmrt_analysis.doctor.diagnose import diagnose
+    from gmrt_analysis.doctor.effects import CurrentSaturation
+    from gmrt_analysis.doctor.truth import synthesize
+    truth = replace(azimuth, {'effects.current_saturation.I_max': 60.0})
+    rec = synthesize(truth, 'velocity_step', np.random.default_rng(4))   # 1 V: peaks near 34 A
+    d = diagnose(rec, azimuth, candidates=[CurrentSaturation()])
+    h = d.hypotheses[0]
+    assert d.verdict == 'none'
+    assert not h.identifiable or not h.significant
+
+
+# ------------------------------------------------------------------ the bench
+def test_small_bench_meets_the_targets_in_spirit():
+    from gmrt_analysis.doctor.bench import run_bench
+    cfg = str(Path(os.environ['GMRT_ROOT']) / 'config' / 'azimuth.yaml')
+    s = run_bench(8, seed=5, config=cfg, jobs=2)
+    rows = s['rows']
+    assert len(rows) == 8
+    eff = [r for r in rows if r['truth'] != 'none']
+    assert s['top1_accuracy'] >= 0.8, [(r['truth'], r['verdict']) for r in rows]
+    if s['null_none_rate'] is not None:
+        assert s['null_none_rate'] == 1.0
+    assert s['median_param_error'] <= 0.2
+    assert s['median_heldout_ratio'] <= 0.3
+    assert sum(sum(v.values()) for v in s['confusion'].values()) == 8
+    assert eff
