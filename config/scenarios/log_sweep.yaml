@@ -8,4 +8,4 @@ controller: none
 reference: {kind: hold, position: 0.0}
 test_input: {kind: log_sweep, amplitude: 0.5, f0: 0.2, fT: 5.0, T: 120.0, t0: 2.0}   # V, Hz, Hz, s, s
 wind: null
-graph: {mode: lockstep, exchange_rate: 500.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}
+graph: {mode: lockstep, exchange_rate: 200.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}

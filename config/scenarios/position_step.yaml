@@ -8,4 +8,4 @@ controller: position_loop
 reference: {kind: step, amplitude: 0.017453292519943295, t0: 1.0}   # rad (1 deg)
 test_input: {kind: zero}
 wind: null
-graph: {mode: lockstep, exchange_rate: 500.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}
+graph: {mode: lockstep, exchange_rate: 200.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}

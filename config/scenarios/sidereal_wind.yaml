@@ -11,4 +11,4 @@ switches: []
 reference: {kind: ramp, rate: 7.27220521664e-05, t0: 0.0, start: 0.0}   # rad/s: 15 arcsec/s
 test_input: {kind: zero}
 wind: {mean_speed: 10.0, turbulence: 0.15, torque_coefficient: 1000.0, seed: 1}   # m/s, 1, N m/(m/s)^2 (assumption), seed
-graph: {mode: lockstep, exchange_rate: 500.0, state_rate: 100.0, wind_rate: 20.0, clock_rate: 100.0, tacho_mode: linear}
+graph: {mode: lockstep, exchange_rate: 200.0, state_rate: 100.0, wind_rate: 20.0, clock_rate: 100.0, tacho_mode: linear}

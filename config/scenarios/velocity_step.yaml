@@ -8,4 +8,4 @@ controller: none
 reference: {kind: hold, position: 0.0}
 test_input: {kind: velocity_step, amplitude: 1.0, t0: 0.5}      # V
 wind: null
-graph: {mode: lockstep, exchange_rate: 500.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}
+graph: {mode: lockstep, exchange_rate: 200.0, tacho_mode: linear, nodes: [plant, drive, position_loop, lqg, command_source]}

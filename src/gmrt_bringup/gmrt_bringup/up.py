@@ -52,7 +52,11 @@ def _nest(flat: dict) -> dict:
     return root
 
 
-def node_specs(sc) -> list[NodeSpec]:
+#: lockstep with a recorder: the plant waits while the recorder is more than this far behind (s of sim time)
+RECORDER_LAG = 0.1
+
+
+def node_specs(sc, record: bool = False) -> list[NodeSpec]:
     """The processes of a scenario and their parameters (axis set + node parameters)."""
     from gmrt_plant.wind import WindCore
     from gmrt_common.graph import seconds
@@ -78,7 +82,8 @@ def node_specs(sc) -> list[NodeSpec]:
         specs.append(NodeSpec('plant', 'gmrt_plant', 'plant', {
             'current_limit': float(g.current_limit), 'use_wind': sc.wind is not None,
             'initial_state': [float(v) for v in init['plant']], 'theta0': float(sc.theta0),
-            'duration': float(sc.duration), 'autostart': False}))
+            'duration': float(sc.duration), 'autostart': False,
+            'recorder_lag': RECORDER_LAG if record and g.mode == 'lockstep' else 0.0}))
     if sc.has('drive'):
         dp = {'controller': sc.controller, 'tacho_mode': g.tacho_mode,
               'initial_state': [float(v) for v in init['drive']], 'initial_command': float(init['command']),
@@ -153,6 +158,7 @@ class GraphLaunch:
         self.stop_requested = False
         self.stop_reason = ''
         self.sim_ns = 0
+        self._progress: dict = {}
         self.last_msg_wall = time.monotonic()
         self.statuses: dict[str, object] = {}
         self.summary: dict = {}
@@ -210,7 +216,7 @@ class GraphLaunch:
         from rclpy.signals import SignalHandlerOptions
         sc = self.sc
         try:
-            specs = node_specs(sc)
+            specs = node_specs(sc, record=bool(self.record))
         except (ValueError, FileNotFoundError) as exc:
             self.log(f'cannot set up {sc.name}: {exc}')
             return 2
@@ -303,6 +309,7 @@ class GraphLaunch:
 
     def _make_recorder(self, node, specs):
         from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, project_version
+        from rosgraph_msgs.msg import Clock
         from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, STATUS_QOS
         from gmrt_sim.graph_runner import controllers_of
         import importlib
@@ -331,11 +338,24 @@ class GraphLaunch:
             w.add_topic(topic, mtype)
             node.create_subscription(msg_cls, topic, lambda raw, t=topic: self._record(w, t, raw), qos, raw=True)
         self.recorded_topics = topics
+        # lockstep back-pressure: the plant waits for recorder/progress (see plant parameter recorder_lag)
+        self._progress = {t: -1 for t in ('plant/measurement', 'drive/current') if t in topics}
+        self._progress_sent = -10_000_000
+        self._progress_pub = node.create_publisher(Clock, 'recorder/progress', CLOCK_QOS)
         return w
 
     def _record(self, w, topic, raw) -> None:
         self.last_msg_wall = time.monotonic()
         w.write(topic, raw)
+        if topic in self._progress:
+            from gmrt_bringup.bag import header_stamp_ns
+            self._progress[topic] = header_stamp_ns(raw)
+            done = min(self._progress.values())
+            if done - self._progress_sent >= 10_000_000:
+                from rosgraph_msgs.msg import Clock
+                from gmrt_common.ros_node import stamp
+                self._progress_sent = done
+                self._progress_pub.publish(Clock(clock=stamp(done)))
 
     def _wait_up(self, node, names: list[str]) -> bool:
         """All node names visible and the lockstep topics matched (or a node died / stop requested)."""

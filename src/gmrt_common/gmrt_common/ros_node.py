@@ -31,11 +31,14 @@ from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
 __all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'run_node', 'ConfigError',
-           'graph_rates_param', 'float_array', 'spin_hot']
+           'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
 
 #: lockstep topics: nothing may be lost, and a late subscriber gets what it missed
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE,
+#: (a deeper history costs time on every publish; a recorder bounds its lag through the plant instead:
+#: plant parameter wait_for_recorder)
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -57,6 +60,16 @@ def float_array(a) -> array.array:
     out = array.array('d')
     out.frombytes(np.ascontiguousarray(a, dtype=float).tobytes())
     return out
+
+
+def _lock_memory() -> bool:
+    """mlockall(MCL_CURRENT | MCL_FUTURE): no page of a real-time process is reclaimed and faulted back in."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL('libc.so.6', use_errno=True)
+        return libc.mlockall(1 | 2) == 0
+    except OSError:
+        return False
 
 
 def stamp(ns: int) -> Time:
@@ -142,6 +155,33 @@ class GraphNode(Node):
     def on_shutdown(self) -> None:
         """Called once when the node stops (publish a last status, close files)."""
 
+    def realtime_setup(self) -> str:
+        """Real-time mode: raise the scheduling priority (parameter realtime_priority: SCHED_FIFO
+        priority, 0 = leave it) and freeze the objects made so far out of the garbage collector."""
+        prio = self.node_param('realtime_priority', 10, 'real-time mode: SCHED_FIFO priority of this process '
+                               '(0: normal scheduling)', '1', 0, 99)
+        import gc
+        gc.collect()
+        gc.freeze()
+        locked = _lock_memory()
+        if prio <= 0:
+            return 'normal scheduling'
+        try:
+            # every thread of the process: the DDS receive threads deliver the lockstep messages
+            tids = [int(t) for t in os.listdir('/proc/self/task')] if os.path.isdir('/proc/self/task') else [0]
+            for tid in tids:
+                try:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
+                except ProcessLookupError:
+                    pass
+            return f'SCHED_FIFO priority {prio} on {len(tids)} threads' + (', memory locked' if locked else '')
+        except (PermissionError, OSError, AttributeError) as exc:
+            try:
+                os.nice(-10)
+                return f'nice -10 (SCHED_FIFO refused: {exc})'
+            except OSError:
+                return f'normal scheduling (SCHED_FIFO refused: {exc})'
+
     # --------------------------------------------------------------- status
     def make_status(self, msg_type, topic: str) -> None:
         self.status_pub = self.create_publisher(msg_type, topic, STATUS_QOS)
@@ -224,7 +264,7 @@ def graph_rates_param(node: GraphNode):
     """
     from gmrt_common.graph import Rates, base_tick, controller_period
     p = node.axis
-    ex = node.node_param('exchange_rate', 500.0, 'plant <-> drive exchange rate', 'Hz', 1.0, 100000.0)
+    ex = node.node_param('exchange_rate', 200.0, 'plant <-> drive exchange rate', 'Hz', 1.0, 100000.0)
     st = node.node_param('state_rate', 100.0, 'rate of plant/state and drive/state', 'Hz', 0.1, 100000.0)
     wr = node.node_param('wind_rate', 20.0, 'wind sample rate', 'Hz', 0.1, 100000.0)
     cr = node.node_param('clock_rate', 100.0, '/clock publication rate', 'Hz', 0.1, 100000.0)
@@ -239,48 +279,67 @@ def graph_rates_param(node: GraphNode):
     return rates, periods
 
 
-def spin_hot(node: Node, hot: list | None = None, service_period: float = 0.02,
-             until: Callable[[], bool] | None = None) -> None:
-    """Spin `node`, serving the `hot` subscriptions (default: all) through a small rcl wait set of their own.
+class HotSpinner:
+    """Serve a node's `hot` subscriptions (default: all) through a small rcl wait set of their own.
 
     rclpy's executor rebuilds its wait set and walks every entity (parameter
     services, timers) for each callback, which costs more than the physics of
-    an exchange interval. The lockstep inputs are taken and dispatched here
-    directly (the same callbacks the executor would call); everything else
-    (services, timers, the other subscriptions) is served by the executor
-    between them, at least every `service_period` seconds.
+    an exchange interval. The hot inputs are taken and dispatched here directly
+    (the same callbacks the executor would call); everything else (services,
+    timers) is served by the executor between them, at least every
+    `service_period` seconds.
     """
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    ctx = node.context
-    if hot is None:
-        hot = list(node.subscriptions)
-    ws = _rclpy.WaitSet(len(hot), 0, 0, 0, 0, 0, ctx.handle)
-    timeout_ns = int(service_period * 1e9)
-    last_service = time.monotonic()
+
+    def __init__(self, node: Node, hot: list | None = None, service_period: float = 0.02):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        self.node = node
+        self.ctx = node.context
+        self.hot = list(node.subscriptions) if hot is None else list(hot)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(node)
+        self.ws = _rclpy.WaitSet(len(self.hot), 0, 0, 0, 0, 0, self.ctx.handle)
+        self.service_period = service_period
+        self.last_service = time.monotonic()
+
+    def once(self, timeout: float) -> bool:
+        """Wait up to `timeout` s for hot messages, dispatch them; serve the rest when due. True if any came."""
+        ws = self.ws
+        ws.clear_entities()
+        for s in self.hot:
+            ws.add_subscription(s.handle)
+        with self.ctx.handle:
+            ws.wait(max(0, int(timeout * 1e9)))
+        got = False
+        for i, s in enumerate(self.hot):
+            if ws.is_ready('subscription', i):
+                while True:
+                    with s.handle:
+                        taken = s.handle.take_message(s.msg_type, s.raw)
+                    if taken is None:
+                        break
+                    got = True
+                    s.callback(taken[0])
+        now = time.monotonic()
+        if (not got and timeout >= self.service_period) or now - self.last_service >= self.service_period:
+            self.last_service = now
+            self.executor.spin_once(timeout_sec=0.0)
+        return got
+
+    def spin(self, until: Callable[[], bool] | None = None) -> None:
+        while self.ctx.ok() and not (until is not None and until()):
+            self.once(self.service_period)
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.executor.shutdown(timeout_sec=0.1)
+
+
+def spin_hot(node: Node, hot: list | None = None, service_period: float = 0.02,
+             until: Callable[[], bool] | None = None) -> None:
+    """Spin `node` with a :class:`HotSpinner` until the context shuts down (or `until()`)."""
+    sp = HotSpinner(node, hot, service_period)
     try:
-        while ctx.ok() and not (until is not None and until()):
-            ws.clear_entities()
-            for s in hot:
-                ws.add_subscription(s.handle)
-            with ctx.handle:
-                ws.wait(timeout_ns)
-            got = False
-            for i, s in enumerate(hot):
-                if ws.is_ready('subscription', i):
-                    while True:
-                        with s.handle:
-                            taken = s.handle.take_message(s.msg_type, s.raw)
-                        if taken is None:
-                            break
-                        got = True
-                        s.callback(taken[0])
-            now = time.monotonic()
-            if not got or now - last_service >= service_period:
-                last_service = now
-                executor.spin_once(timeout_sec=0.0)
+        sp.spin(until)
     finally:
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=0.1)
+        sp.close()

@@ -149,6 +149,9 @@ class PlantCore:
         self.last_wind = 0.0
         self.last_y = (self.C[0] @ self.x).copy()
         self.last_y[self.o_tau_f] = 0.0
+        # load the compiled kernel now, not in the first (real-time) interval
+        advance(self.x.copy(), self.u.copy(), self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx,
+                self.y.copy(), self.xr.copy(), self.n_sub, self.modes.copy())
 
     # ------------------------------------------------------------------ step
     def advance(self, current: np.ndarray, wind: np.ndarray | float = 0.0, input_fault: bool = False) -> None:

@@ -25,8 +25,8 @@ from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS
-from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, graph_rates_param, run_node,
-                                  spin_hot, stamp, stamp_ns)
+from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
+                                  run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import DriveCurrent, Measurement, PlantState, Status, WindTorque
 from gmrt_plant.plant_core import PlantLogic
 from gmrt_sim.effects import effective
@@ -66,9 +66,17 @@ class PlantNode(GraphNode):
         self.hot = [self.create_subscription(DriveCurrent, TOPICS['current'], self.on_current, LOCKSTEP_QOS)]
         if self.wind_input:
             self.hot.append(self.create_subscription(WindTorque, TOPICS['wind'], self.on_wind, LOCKSTEP_QOS))
+        self.recorder_lag = self.node_param(
+            'recorder_lag', 0.0, 'lockstep: wait while the recorder (topic recorder/progress) is more than this '
+            'much sim time behind, so that it loses nothing (0: do not wait)', 's', 0.0, 60.0)
+        self.recorded_ns = -1
+        if self.recorder_lag > 0:
+            self.hot.append(self.create_subscription(Clock, 'recorder/progress', self.on_progress, CLOCK_QOS))
         self.add_on_set_parameters_callback(self.on_params)
         self.started = False
         self.finished = False
+        if self.mode == 'realtime':
+            self.get_logger().info(f'real-time mode: {self.realtime_setup()}')
         if self.autostart:
             self.start()
 
@@ -105,6 +113,11 @@ class PlantNode(GraphNode):
         if self.mode == 'lockstep' and self.started:
             self.try_advance()
 
+    def on_progress(self, msg: Clock) -> None:
+        self.recorded_ns = max(self.recorded_ns, stamp_ns(msg.clock))
+        if self.mode == 'lockstep' and self.started:
+            self.try_advance()
+
     def on_wind(self, msg: WindTorque) -> None:
         self.logic.put_wind(int(msg.index), msg.torque)
         if self.mode == 'lockstep' and self.started:
@@ -113,7 +126,10 @@ class PlantNode(GraphNode):
     # ------------------------------------------------------------ stepping
     def try_advance(self) -> None:
         lg = self.logic
+        lag = int(self.recorder_lag * 1e9)
         while not self.finished and lg.k in self.pending and lg.has_wind_for(lg.k):
+            if lag and lg.k * self.rates.exchange - self.recorded_ns > lag:
+                return    # the recorder is behind: let it catch up (recorder/progress wakes us)
             cur = self.pending.pop(lg.k)
             lg.advance(None if cur is None else cur)
             self.cycles += 1
@@ -138,6 +154,8 @@ class PlantNode(GraphNode):
         msg.current_a, msg.current_b = m.current_a, m.current_b
         msg.encoder_counts, msg.encoder_angle = m.encoder_counts, m.encoder_angle
         msg.interlock = m.interlock
+        if not final:
+            self.pub_meas.publish(msg)        # the drive's input first: it is on the critical path
         if r.is_state(k):
             s = lg.core.state_dict()
             st = PlantState()
@@ -160,23 +178,30 @@ class PlantNode(GraphNode):
         if t_ns % r.tick == 0:
             self.pub_enc.publish(msg)
         self.publish_status(t_ns)
-        # the drive's input last: everything of sample k is out before the drive can answer
-        self.pub_meas.publish(msg)
 
     def on_shutdown(self) -> None:
         self.publish_status(self.logic.k * self.rates.exchange, force=True)
 
     # ------------------------------------------------------------ real time
     def spin_realtime(self) -> None:
-        """Pace on the wall clock: interval k is integrated at t0 + (k + 1) x exchange period."""
-        ex = rclpy.executors.SingleThreadedExecutor()
-        ex.add_node(self)
+        """Pace on the wall clock: interval k is integrated at t0 + (k + 1) x exchange period.
+
+        A deadline is missed when the drive's waveform for the interval has not
+        arrived by then (the last current is held) or the plant itself runs more
+        than one period late.
+        """
+        sp = HotSpinner(self, self.hot, service_period=0.2)
+        self.miss_kind = {'missing': 0, 'late': 0}
+        self.miss_by_second: dict[int, int] = {}
         while not self.started and rclpy.ok():
-            ex.spin_once(timeout_sec=0.05)
+            sp.once(0.05)
         dt = self.rates.exchange / 1e9
-        gc.disable()                      # a collection pause is a missed deadline; collect when idle
-        t0 = time.monotonic()
         lg = self.logic
+        # hand-shake: the wall clock starts when the drive has answered sample 0 (start-up is not a deadline)
+        while rclpy.ok() and 0 not in self.pending:
+            sp.once(0.05)
+        gc.disable()                      # a collection pause is a missed deadline; collect when idle
+        t0 = time.monotonic() - dt
         try:
             while rclpy.ok() and not self.finished:
                 deadline = t0 + (lg.k + 1) * dt
@@ -185,7 +210,7 @@ class PlantNode(GraphNode):
                     if remaining <= 0.0:
                         break
                     if remaining > 2e-4:
-                        ex.spin_once(timeout_sec=remaining - 1e-4)
+                        sp.once(remaining - 1e-4)
                     else:
                         time.sleep(remaining)
                 late = time.monotonic() - deadline
@@ -195,14 +220,21 @@ class PlantNode(GraphNode):
                     del self.pending[old]
                 if cur is None or late > dt:
                     self.deadline_misses += 1
+                    self.miss_kind['missing' if cur is None else 'late'] += 1
+                    sec = int(lg.k * dt)
+                    self.miss_by_second[sec] = self.miss_by_second.get(sec, 0) + 1
                 lg.advance(cur, missing=cur is None)
                 self.cycles += 1
                 self.publish_sample()
-                if lg.k % 200 == 0:
+                if lg.k % 250 == 0:
                     gc.collect(0)
         finally:
             gc.enable()
-            ex.remove_node(self)
+            sp.close()
+            self.get_logger().info(f'real time: {self.deadline_misses} deadline misses in {self.cycles} cycles '
+                                   f'(waveform missing {self.miss_kind["missing"]}, plant late {self.miss_kind["late"]}); '
+                                   f'max lateness {self.max_lateness * 1e3:.2f} ms; misses by second of sim time: '
+                                   f'{dict(sorted(self.miss_by_second.items()))}')
 
 
 def _spin(node: PlantNode) -> None:

@@ -55,7 +55,7 @@ def _window(f, settle, periods):
     return settle, settle + n / f
 
 
-def velocity_loop_response(p, freqs, exchange_rate: float = 500.0, tacho_mode: str = 'linear',
+def velocity_loop_response(p, freqs, exchange_rate: float = 200.0, tacho_mode: str = 'linear',
                            amplitude: float = 0.5, settle: float = 4.0, periods: int = 3,
                            batch: bool = True, state_rate: float | None = None) -> dict:
     """Measured response of the graph (and of the batch simulator) at `freqs` (Hz)."""

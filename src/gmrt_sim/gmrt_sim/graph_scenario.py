@@ -21,11 +21,11 @@ how it was made. Every key::
     wind: null                     # or {mean_speed: m/s, turbulence: 1, torque_coefficient: N m/(m/s)^2, seed: int}
     graph:                         # rates and mode (all optional, these are the defaults)
       mode: lockstep               # lockstep | realtime
-      exchange_rate: 500.0         # Hz, plant <-> drive
+      exchange_rate: 200.0         # Hz, plant <-> drive (measured choice: docs/node_graph.md)
       state_rate: 100.0            # Hz, plant/state and drive/state
       wind_rate: 20.0              # Hz
       clock_rate: 100.0            # Hz, /clock
-      tacho_mode: hold             # hold | linear: the tacho over an exchange interval
+      tacho_mode: linear           # hold | linear: the tacho over an exchange interval
       current_limit: 80.0          # A, the plant's hardware current limit
       input_timeout: 2.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
       nodes: [plant, drive, position_loop, lqg, command_source, wind]
@@ -58,11 +58,11 @@ class ScenarioError(ValueError):
 @dataclasses.dataclass(frozen=True)
 class GraphSettings:
     mode: str = 'lockstep'
-    exchange_rate: float = 500.0
+    exchange_rate: float = 200.0
     state_rate: float = 100.0
     wind_rate: float = 20.0
     clock_rate: float = 100.0
-    tacho_mode: str = 'hold'
+    tacho_mode: str = 'linear'
     current_limit: float = 80.0
     input_timeout: float = 2.0
     nodes: tuple[str, ...] = ALL_NODES

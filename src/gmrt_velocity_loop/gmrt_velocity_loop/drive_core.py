@@ -109,6 +109,9 @@ class DriveCore:
         self.last_input = 0.0
         self.last_mode = 0
         self.last_y = self.C[0] @ self.x
+        # load the compiled kernel now, not in the first (real-time) interval
+        advance(self.x.copy(), self.u.copy(), self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx,
+                self.y.copy(), self.xr.copy(), 1, self.modes.copy())
 
     # ------------------------------------------------------------ safe stop
     def safe_stop(self) -> None:

@@ -24,6 +24,7 @@ measurement k arrives, with the latest inputs; a demand older than
 """
 from __future__ import annotations
 
+import gc
 import time
 
 import numpy as np
@@ -88,6 +89,9 @@ class DriveNode(GraphNode):
         self.add_on_set_parameters_callback(self.on_params)
         if self.mode == 'lockstep':
             self.create_timer(0.05, self.try_step)       # re-checks the input timeouts while waiting
+        else:
+            self.get_logger().info(f'real-time mode: {self.realtime_setup()}')
+            gc.disable()                                  # collected every 250 intervals, between them
         self.publish_state(0, 0)
 
     # ---------------------------------------------------------- parameters
@@ -192,6 +196,8 @@ class DriveNode(GraphNode):
     def compute_interval(self) -> None:
         lg, r = self.logic, self.rates
         k = self.k
+        if self.mode == 'realtime' and k % 250 == 0:
+            gc.collect(0)
         tacho = self.meas.pop(k)
         cur = lg.interval(k, tacho)
         self.k = k + 1
@@ -257,7 +263,8 @@ class DriveNode(GraphNode):
 
 
 def main(args=None) -> int:
-    return run_node(DriveNode, args, spin=lambda node: spin_hot(node, node.hot))
+    return run_node(DriveNode, args,
+                    spin=lambda node: spin_hot(node, node.hot, 0.2 if node.mode == 'realtime' else 0.02))
 
 
 if __name__ == '__main__':
