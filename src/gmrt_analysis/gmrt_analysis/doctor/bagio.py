@@ -41,7 +41,7 @@ import yaml
 
 from .recording import Recording, RecordingError, POSITION_TESTS, TEST_KINDS
 
-__all__ = ['read_recording', 'write_recording', 'typestore', 'TOPICS', 'kind_from_spec']
+__all__ = ['read_recording', 'recording_from_graph', 'write_recording', 'typestore', 'TOPICS', 'kind_from_spec']
 
 TOPICS = {
     'measurement': 'plant/measurement',
@@ -173,37 +173,74 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags raises many kinds on a broken bag
         raise RecordingError(f'{path}: not a readable bag ({type(exc).__name__}: {exc})') from None
-    topics_seen = sorted(rows)
-
-    def series(topic, *fields, combine=None):
-        lst = rows.get(topic)
-        if not lst:
-            return None, None
+    series = {}
+    for topic, lst in rows.items():
+        if topic == TOPICS['test_input']:
+            continue
         t = np.array([r[0] for r in lst])
-        cols = {f: np.array([float(getattr(r[1], f)) for r in lst]) for f in fields}
-        return t, cols
+        cols = {f: np.array([float(getattr(r[1], f)) for r in lst]) for f in _FIELDS.get(topic, ())}
+        series[topic] = (t, cols)
+    chunks = [(r[0], float(r[1].dt), np.asarray(r[1].samples, dtype=float)) for r in rows.get(TOPICS['test_input'], [])]
+    return _assemble(series, chunks, scenario, doctor, kind, motor_only, str(path), sorted(rows))
+
+
+def recording_from_graph(result: dict, scenario: dict | None = None, kind: str | None = None,
+                         motor_only: bool = False) -> Recording:
+    """A :class:`Recording` from the in-process graph runner's result ({topic: {field: array}}),
+    read exactly as :func:`read_recording` reads a bag of the same run; `scenario` is the
+    scenario mapping (only its command specs, initial condition and controller are used)."""
+    series = {}
+    for topic, d in result.items():
+        if topic in MSG and topic != TOPICS['test_input']:
+            series[topic] = (np.asarray(d['t'], dtype=float),
+                             {f: np.asarray(d[f], dtype=float) for f in _FIELDS.get(topic, ()) if f in d})
+    chunks = []
+    ti = result.get(TOPICS['test_input'])
+    if ti is not None:
+        for stamp, dt, samples in zip(ti['t'], ti['dt'], ti['samples']):
+            chunks.append((float(stamp), float(dt), np.asarray(samples, dtype=float)))
+    return _assemble(series, chunks, scenario or {}, {}, kind, motor_only, 'graph runner', sorted(result))
+
+
+_FIELDS = {
+    TOPICS['measurement']: ('tacho_a', 'current_a', 'current_b'),
+    TOPICS['encoder']: ('encoder_angle',),
+    TOPICS['drive_state']: ('v_cmd',),
+    TOPICS['reference']: ('position',),
+    TOPICS['applied']: ('demand',),
+    TOPICS['demand']: ('demand',),
+}
+
+
+def _assemble(series: dict, chunks: list, scenario: dict, doctor: dict, kind: str | None, motor_only: bool,
+              source: str, topics_seen: list) -> Recording:
+    """Map the graph's topics onto a Recording (see the module doc) and validate it."""
+
+    def get(topic, *fields):
+        v = series.get(topic)
+        if v is None or not len(v[0]):
+            return None, None
+        return v[0], {f: v[1][f] for f in fields}
 
     rec_topics = {}
-    t_meas, meas = series(TOPICS['measurement'], 'tacho_a', 'current_a', 'current_b')
-    t_enc, enc = series(TOPICS['encoder'], 'encoder_angle')
-    t_ds, ds = series(TOPICS['drive_state'], 'v_cmd')
-    t_ref, ref = series(TOPICS['reference'], 'position')
-    t_app, app = series(TOPICS['applied'], 'demand')
+    t_meas, meas = get(TOPICS['measurement'], 'tacho_a', 'current_a', 'current_b')
+    t_enc, enc = get(TOPICS['encoder'], 'encoder_angle')
+    t_ds, ds = get(TOPICS['drive_state'], 'v_cmd')
+    t_ref, ref = get(TOPICS['reference'], 'position')
+    t_app, app = get(TOPICS['applied'], 'demand')
     if t_app is None:
-        t_app, app = series(TOPICS['demand'], 'demand')
+        t_app, app = get(TOPICS['demand'], 'demand')
     # time origin: the test starts at the first controller tick (sim time 0 in a graph bag)
     starts = [x[0] for x in (t_enc, t_ref, t_app) if x is not None and len(x)]
-    ti_rows = rows.get(TOPICS['test_input'], [])
-    if ti_rows:
-        starts.append(min(r[0] for r in ti_rows))
+    if chunks:
+        starts.append(min(c[0] for c in chunks))
     if starts:
         t0 = min(starts)
     elif t_meas is not None and t_meas.size > 1:
         t0 = t_meas[0] - float(np.median(np.diff(t_meas)))
     else:
         t0 = 0.0
-    rec = Recording(kind='composite', meta={'source': str(path), 'topics': rec_topics,
-                                            'topics_in_bag': topics_seen})
+    rec = Recording(kind='composite', meta={'source': source, 'topics': rec_topics, 'topics_in_bag': topics_seen})
     if t_meas is not None:
         t_meas, meas = _uniform_dedupe(t_meas - t0, meas)
         rec.t = t_meas
@@ -235,17 +272,12 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
                             'theta_ref': f"{TOPICS['reference']}.position",
                             'demand': 'drive/applied_demand.demand'}[name]
     rec.t_tick = ticks
-    if ti_rows:
-        ts, us = [], []
-        for stamp, msg in sorted(ti_rows, key=lambda r: r[0]):
-            s = np.asarray(msg.samples, dtype=float)
-            ts.append(stamp - t0 + float(msg.dt) * np.arange(s.size))
-            us.append(s)
+    if chunks:
+        ts = [stamp - t0 + dt * np.arange(s.size) for stamp, dt, s in sorted(chunks, key=lambda c: c[0])]
+        us = [s for _, _, s in sorted(chunks, key=lambda c: c[0])]
         t_in, cols = _uniform_dedupe(np.concatenate(ts), {'u': np.concatenate(us)})
         rec.test_input = cols['u']
-        if rec.t is not None and t_in.size == rec.t.size and np.allclose(t_in, rec.t, atol=1e-7):
-            pass
-        else:
+        if not (rec.t is not None and t_in.size == rec.t.size and np.allclose(t_in, rec.t, atol=1e-7)):
             rec.t_input = t_in
         rec_topics['test_input'] = f"{TOPICS['test_input']}.samples"
     # how the test was run (never the model)
@@ -262,7 +294,7 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
     if k is None:
         k = _infer_kind(rec, motor_only)
     if k not in TEST_KINDS:
-        raise RecordingError(f"{path}: unknown test kind {k!r}; expected one of {', '.join(TEST_KINDS)}")
+        raise RecordingError(f"{source}: unknown test kind {k!r}; expected one of {', '.join(TEST_KINDS)}")
     rec.kind = k
     if rec.kind in POSITION_TESTS:
         rec.test_input = None          # the test input is zero in a position-loop test
@@ -270,7 +302,7 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
     try:
         rec.validate()
     except RecordingError as exc:
-        raise RecordingError(f'{path}: {exc}\n  topics in the bag: {", ".join(topics_seen) or "none"}') from None
+        raise RecordingError(f'{source}: {exc}\n  topics in the bag: {", ".join(topics_seen) or "none"}') from None
     return rec
 
 

@@ -423,8 +423,9 @@ class MotorResistance(Deviation):
                          'large currents (the amplifier voltage limit) and the current-loop dynamics',
                          ('motor.R_m',), lo=0.2, hi=5.0, units=('ohm',))
         # on the amplifier rail the kernel's response is not continuous in R_m (docs/doctor.md,
-        # "Limits"): a multi-resolution search, not gradients
+        # "Limits"): a multi-resolution search around the two best points, not gradients
         self.method = 'zoom'
+        self.beam = 2
 
 
 class TorqueConstant(Deviation):

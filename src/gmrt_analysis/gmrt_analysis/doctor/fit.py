@@ -191,7 +191,7 @@ def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, 
     if cand.method == 'grid':
         best_v, best_c = _grid_search(cand, params, ev, grid, nominal_v)
     elif cand.method == 'zoom':
-        best_v, best_c = _zoom_search(params[0], ev, grid, nominal_v, c_nom, tick)
+        best_v, best_c = _zoom_search(params[0], ev, grid, nominal_v, c_nom, tick, beam=getattr(cand, 'beam', 1))
     else:
         best_v, best_c = _ls_search(params, ev, grid, nominal_v, c_nom, tick)
     if best_c >= c_nom:
@@ -232,10 +232,10 @@ def _grid_search(cand, params, ev, grid, nominal_v):
     return best_v, best_c
 
 
-def _zoom_search(q, ev, grid, nominal_v, c_nom, tick, levels: int = 5, width: int = 3):
+def _zoom_search(q, ev, grid, nominal_v, c_nom, tick, levels: int = 5, width: int = 3, beam: int = 1):
     """Multi-resolution search for rugged or piecewise-constant 1-D costs: around the best
-    point so far, 2 x `width` new points at a third of the previous spacing, `levels` times
-    (in log coordinates for log-scaled parameters)."""
+    `beam` points so far, 2 x `width` new points at a third of the previous spacing, `levels`
+    times (in log coordinates for log-scaled parameters)."""
     log = q.scale == 'log'
 
     def u(x):
@@ -247,22 +247,28 @@ def _zoom_search(q, ev, grid, nominal_v, c_nom, tick, levels: int = 5, width: in
     pts = {float(g[q.name]): c for g, c in grid}
     if q.lo <= nominal_v[q.name] <= q.hi and (not log or nominal_v[q.name] > 0):
         pts.setdefault(float(nominal_v[q.name]), c_nom)
-    xs = sorted(pts)
-    us = [u(x) for x in xs if (not log or x > 0)]
+    xs = sorted(x for x in pts if (not log or x > 0))
+    us = [u(x) for x in xs]
     spacing = float(np.median(np.diff(us))) if len(us) > 1 else 0.1
-    best = min(pts, key=pts.get)
     floor = 0.5 * 5e-4 if not log else 1e-3        # below the simulator's step / 0.1 %
     for level in range(levels):
         spacing /= 3.0
-        if (not log and spacing < floor) or (log and spacing < floor):
+        if spacing < floor:
             break
-        ub = u(best) if (not log or best > 0) else u(min(x for x in pts if x > 0))
-        for j in [*range(-width, 0), *range(1, width + 1)]:
-            x = x_of(ub + j * spacing)
-            if x not in pts:
-                pts[x] = ev({q.name: x})[2]
-        best = min(pts, key=pts.get)
+        ranked = sorted((x for x in pts if (not log or x > 0)), key=pts.get)
+        centres = []
+        for x in ranked:                       # the best points, at least two spacings apart
+            if all(abs(u(x) - u(c)) > 2 * spacing for c in centres):
+                centres.append(x)
+            if len(centres) == beam:
+                break
+        for c in centres:
+            for j in [*range(-width, 0), *range(1, width + 1)]:
+                x = x_of(u(c) + j * spacing)
+                if x not in pts:
+                    pts[x] = ev({q.name: x})[2]
         tick(0.5 + 0.5 * (level + 1) / levels)
+    best = min(pts, key=pts.get)
     return {q.name: float(best)}, float(pts[best])
 
 

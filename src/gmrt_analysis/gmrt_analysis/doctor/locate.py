@@ -2,9 +2,11 @@
 the noise floor.
 
 * noise floor: robust (MAD) scale of the residual's second difference
-  divided by sqrt(6), so smooth model error does not count as noise; for the
-  encoder and the DAC the quantization floor (one count over sqrt 6, the
-  spread of the difference of two quantizers);
+  divided by sqrt(6), so smooth model error does not count as noise, and at
+  least the replay fidelity (0.5 % of the signal's rms deviation: a noise-free
+  recording of the node graph differs from the batch simulator by that much);
+  for the encoder and the DAC the quantization floor (one count over sqrt 6,
+  the spread of the difference of two quantizers);
 * time windows: running mean of (residual / floor)^2 over 0.2 s against
   1.5 + 5 sqrt(2/n) (n samples per window: five standard deviations of a
   mean of n chi-square(1) variables above a 1.5x power margin);
@@ -36,6 +38,11 @@ __all__ = ['noise_floors', 'locate', 'regimes', 'summary_lines']
 
 WINDOW_S = 0.2
 REVERSAL_S = 0.15
+#: replay fidelity: differences below this share of a signal's rms deviation are not called
+#: a mismatch (the node graph, with its loops split and exchanged every 2 ms, agrees with the
+#: batch simulator the doctor replays with to 0.005 % (tacho) - 0.45 % (current) of the
+#: signal's rms on the seed's velocity step)
+FIDELITY = 0.005
 
 
 def _mad(x: np.ndarray) -> float:
@@ -49,8 +56,8 @@ def noise_floors(rec: Recording, nominal: Prediction) -> dict[str, float]:
     for name, y in rec.analog.items():
         r = y - nominal.analog[name]
         s = _mad(np.diff(r, 2)) / math.sqrt(6.0)
-        rms = float(np.sqrt(np.mean(y ** 2)))
-        out[name] = max(s, 1e-5 * rms, 1e-12)
+        dev = float(np.sqrt(np.mean((y - np.mean(y)) ** 2)))
+        out[name] = max(s, FIDELITY * dev, 1e-12)
     q = p.effects.quantization
     if rec.encoder is not None:
         lsb = encoder_lsb(q.encoder_bits) if q.enabled else 0.0

@@ -56,6 +56,36 @@ def json_safe(obj):
     return obj
 
 
+def source_comments(path: str | os.PathLike) -> dict[str, str]:
+    """End-of-line comments of a params file by dotted key (the sources of its values)."""
+    import re
+    try:
+        text = Path(path).read_text()
+    except OSError:
+        return {}
+    out: dict[str, str] = {}
+    stack: list[tuple[int, str]] = []
+    for line in text.splitlines():
+        body = line.split('#', 1)[0] if line.lstrip().startswith('#') else line
+        if not body.strip():
+            continue
+        m = re.match(r'^(\s*)([^\s:#][^:#]*?)\s*:(.*)$', line)
+        if not m:
+            continue
+        indent, key, rest = len(m.group(1)), m.group(2).strip(), m.group(3)
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        c = re.search(r'\s#\s?(.*)$', rest)
+        value = rest[:c.start()] if c else rest
+        if not value.strip():
+            stack.append((indent, key))
+            continue
+        keys = [k for _, k in stack if k not in ('/**', 'ros__parameters')] + [key]
+        if c:
+            out['.'.join(keys)] = c.group(1).strip()
+    return out
+
+
 def model_changes(d: Diagnosis) -> tuple[dict, dict]:
     """(dotted key -> value, dotted key -> comment) of the winning effect on the user's config."""
     h = d.best
@@ -117,8 +147,7 @@ def _figures(d: Diagnosis) -> dict[str, str]:
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc='upper right', fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel('time (s)')
-    axes[0, 0].set_title('Residual (recording - model) in units of each signal\'s noise floor; '
-                         'shaded: windows where it stands above the floor')
+    axes[0, 0].set_title('Residual / noise floor per signal (shaded: windows above the floor)', fontsize=10)
     figs['residual_time'] = _png(fig)
     # 2. residual spectra
     spec_names = [n for n in names if n in d.plot['spectra']]
@@ -126,14 +155,15 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     from scipy import signal as sps
     for ax, n in zip(axes[0], spec_names):
         s = d.plot['spectra'][n]
-        ax.loglog(s['f'][1:], s['psd'][1:], color='C3', lw=0.8, label='nominal')
+        tiny = max(s['floor'], 1e-300) * 1e-6
+        ax.loglog(s['f'][1:], np.maximum(s['psd'][1:], tiny), color='C3', lw=0.8, label='nominal')
         if best is not None and best.fit is not None and best.fit.rho is not None:
             r = best.fit.rho[n] * obj.sigma[n]
             t = rec.times(n)
             fs = 1.0 / float(np.median(np.diff(t)))
             nper = min(len(s['f']) * 2 - 2, r.size)
             f, P = sps.welch(r, fs=fs, nperseg=max(nper, 8))
-            ax.loglog(f[1:], P[1:], color='C0', lw=0.8, label=f'with {best.effect}')
+            ax.loglog(f[1:], np.maximum(P[1:], tiny), color='C0', lw=0.8, label=f'with {best.effect}')
         ax.axhline(s['floor'], color='k', ls='--', lw=0.8, label='noise floor')
         ax.set_title(n, fontsize=9)
         ax.set_xlabel('frequency (Hz)')
@@ -368,12 +398,14 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike, config_path: str, re
         p_new = replace(d.config, ch, source='gmrt doctor') if ch else d.config
         if ch:
             header = (f'Written by gmrt doctor from {config_path} and {recording_path}.\n'
-                      f'Verdict: {d.verdict}. Changed keys carry the fit in their comments; every other value is '
-                      f'the input config\'s (its source comments are in {Path(config_path).name}).')
+                      f'Verdict: {d.verdict}. Changed keys carry the fit in their comments; every other value '
+                      f'and comment is the input config\'s.')
         else:
             header = (f'Written by gmrt doctor from {config_path} and {recording_path}.\n'
                       f'Verdict: none: no candidate effect beats this model significantly; the config is unchanged.')
-        write_params(p_new, ty, header=header, comments=comments)
+        keep = source_comments(config_path)
+        keep.update(comments)
+        write_params(p_new, ty, header=header, comments=keep)
         mode = 0o666 & ~_umask()
         for t in (tj, th, ty):
             os.chmod(t, mode)

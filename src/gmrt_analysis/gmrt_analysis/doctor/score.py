@@ -32,6 +32,11 @@ candidate by a one-sided Wilcoxon signed-rank test over the held-out blocks'
 costs (robust to a mismatch concentrated in a few blocks); candidates it does
 not beat at 1 % are listed as indistinguishable from it on this recording.
 
+Nothing is claimed unless the mismatch was located first: at least one
+signal of the nominal model must stand above its noise floor
+(:mod:`.locate`); a candidate that "explains" differences below the floor
+(for a noise-free recording, the replay's own fidelity) is not a finding.
+
 Score (higher is better): the held-out relative gain minus a BIC-like
 complexity penalty, ``1 - J_after/J_before - k ln(N_eff)/N_eff`` with N_eff
 the held-out samples divided by the residual correlation time. The verdict
@@ -170,8 +175,12 @@ def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: di
                                notes=notes))
     hyps.sort(key=lambda h: (-h.score if math.isfinite(h.score) else math.inf, h.effect))
     verdict = 'none'
+    located_any = bool(located.get('mismatched_signals'))
     if hyps and hyps[0].status == 'fitted' and hyps[0].significant:
-        if hyps[0].identifiable:
+        if not located_any:
+            hyps[0].notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
+                                 'so there is no mismatch to explain')
+        elif hyps[0].identifiable:
             verdict = hyps[0].effect
         else:
             hyps[0].notes.append('best fit, but not claimed: its parameters are not determined by this recording')
