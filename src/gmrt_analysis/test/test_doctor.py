@@ -234,3 +234,31 @@ def test_small_bench_meets_the_targets_in_spirit():
     assert s['median_heldout_ratio'] <= 0.3
     assert sum(sum(v.values()) for v in s['confusion'].values()) == 8
     assert eff
+
+
+# ------------------------------------------------------------------ recordings of the node graph
+def _graph_recording(overrides):
+    import yaml
+    from gmrt_analysis.doctor.bagio import recording_from_graph
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import scenario_from_dict
+    root = Path(os.environ['GMRT_ROOT'])
+    doc = yaml.safe_load((root / 'config' / 'scenarios' / 'velocity_step.yaml').read_text())
+    doc['overrides'] = overrides
+    res = GraphRunner(scenario_from_dict(doc, base=root / 'config' / 'scenarios')).run()
+    # the doctor sees how the test was run, never the parameter set or the overrides
+    return recording_from_graph(res, {k: v for k, v in doc.items() if k not in ('params', 'overrides')})
+
+
+@pytest.mark.parametrize('overrides, verdict', [
+    ({}, 'none'),
+    ({'effects.coulomb_friction.T_c': 3.5, 'effects.coulomb_friction.T_s': 4.0}, 'coulomb_friction'),
+    ({'effects.delay.enabled': True, 'effects.delay.seconds': 0.06}, 'delay'),
+])
+def test_noise_free_graph_recordings(azimuth, overrides, verdict):
+    """A noise-free recording of the node graph differs from the batch simulator by its split
+    loops (about 1 % of the current's rms): that is not a finding; a concealed effect is."""
+    from gmrt_analysis.doctor.diagnose import diagnose
+    rec = _graph_recording(overrides)
+    d = diagnose(rec, azimuth, jobs=2)
+    assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]

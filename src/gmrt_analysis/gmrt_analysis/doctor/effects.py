@@ -110,6 +110,11 @@ class Candidate:
         """The physical parameters that carry the claim (they must be well determined)."""
         return [next(iter(self.report(p, values)))]
 
+    def material(self, p: AxisParams, values: dict) -> str | None:
+        """None when the fitted effect is large enough to be physics the model left out; else why not
+        (see MATERIAL in docs/doctor.md: a 1 % change of a loop gain is not a finding)."""
+        return None
+
     @property
     def k(self) -> int:
         return len(self.params)
@@ -152,6 +157,12 @@ class CoulombFriction(Candidate):
     def magnitude(self, p, v):
         return float(v['T_c'])
 
+    def material(self, p, v):
+        n = self.nominal(p)
+        if abs(v['T_c'] - n['T_c']) < max(0.1 * n['T_c'], 0.1) and abs(v['dT_s'] - n['dT_s']) < max(0.1 * n['T_c'], 0.1):
+            return 'friction within 10 % of the configured value'
+        return None
+
 
 class Backlash(Candidate):
     def __init__(self):
@@ -181,6 +192,11 @@ class Backlash(Candidate):
 
     def magnitude(self, p, v):
         return float(v['width'])
+
+    def material(self, p, v):
+        if abs(v['width'] - self.nominal(p)['width']) < 5.0 * ARCSEC:
+            return 'backlash within 5 arcsec of the configured value'
+        return None
 
 
 @functools.lru_cache(maxsize=16)
@@ -234,6 +250,11 @@ class CurrentLoopBandwidth(Candidate):
     def magnitude(self, p, v):
         return float(v['forward_gain'])
 
+    def material(self, p, v):
+        if abs(math.log(v['forward_gain'] / p.current_loop.forward_gain)) < math.log(1.15):
+            return 'current-loop gain within 15 % of the configured one'
+        return None
+
 
 class CurrentSaturation(Candidate):
     def __init__(self):
@@ -258,6 +279,13 @@ class CurrentSaturation(Candidate):
 
     def magnitude(self, p, v):
         return float(v['I_max'])
+
+    def material(self, p, v):
+        cs = p.effects.current_saturation
+        lim = min(cs.I_max if cs.enabled else math.inf, self.ceiling(p))
+        if v['I_max'] > 0.95 * lim:
+            return f'the fitted limit is within 5 % of (or above) the configured {lim:.1f} A'
+        return None
 
     def ceiling(self, p: AxisParams) -> float:
         """Current above which the limit cannot act (the op-amp rail clamps first)."""
@@ -316,6 +344,12 @@ class Quantization(Candidate):
     def magnitude(self, p, v):
         return encoder_lsb(int(v['encoder_bits']))
 
+    def material(self, p, v):
+        n = self.nominal(p)
+        if int(v['encoder_bits']) == n['encoder_bits'] and int(v.get('dac_bits', n['dac_bits'])) == n['dac_bits']:
+            return 'the configured resolution'
+        return None
+
 
 class Delay(Candidate):
     def __init__(self):
@@ -340,6 +374,11 @@ class Delay(Candidate):
 
     def magnitude(self, p, v):
         return float(v['seconds'])
+
+    def material(self, p, v):
+        if abs(v['seconds'] - self.nominal(p)['seconds']) < 0.005:
+            return 'delay within 5 ms of the configured one'
+        return None
 
 
 # ---------------------------------------------------------------- parameter deviations
@@ -391,6 +430,11 @@ class Deviation(Candidate):
     def primary(self, p, v):
         devs = [abs(math.log(v[q.name])) for q in self.params]
         return [self.params[int(np.argmax(devs))].name]
+
+    def material(self, p, v):
+        if max(abs(v[q.name] - 1.0) for q in self.params) < 0.05:
+            return 'within 5 % of the configured value'
+        return None
 
 
 class Inertia(Deviation):

@@ -74,6 +74,7 @@ class FitResult:
     grid: list = dataclasses.field(default_factory=list)       # (values, cost_train)
     primary: list = dataclasses.field(default_factory=list)    # physical parameters that carry the claim
     at_nominal: bool = False                                   # the fit found nothing better than the nominal model
+    immaterial: str | None = None                              # why the fitted effect is too small to be a finding
     n_sims: int = 0
     seconds: float = 0.0
 
@@ -208,6 +209,7 @@ def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, 
     res.tau = corr_time(rho, [n for n in obj.names if n in rec.analog] or obj.names)
     res.params = cand.report(p, best_v)
     res.primary = cand.primary(p, best_v)
+    res.immaterial = cand.material(p, best_v)
     if res.at_nominal:
         res.sd = {name: math.nan for name in res.params}
     else:

@@ -37,6 +37,13 @@ signal of the nominal model must stand above its noise floor
 (:mod:`.locate`); a candidate that "explains" differences below the floor
 (for a noise-free recording, the replay's own fidelity) is not a finding.
 
+Nor is an effect claimed whose fitted size is immaterial (a loop gain 1 %
+off, a delay of a millisecond): each candidate has a materiality threshold
+(:meth:`.effects.Candidate.material`; 5 % for parameter deviations, 15 % for
+the current-loop gain, 10 % for friction, 5 ms, 5 arcsec, 5 % below the
+current limit, a different bit count), far below the effects worth a
+servo engineer's attention, far above what the replay's own fidelity can fake.
+
 Score (higher is better): the held-out relative gain minus a BIC-like
 complexity penalty, ``1 - J_after/J_before - k ln(N_eff)/N_eff`` with N_eff
 the held-out samples divided by the residual correlation time. The verdict
@@ -180,6 +187,9 @@ def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: di
         if not located_any:
             hyps[0].notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
                                  'so there is no mismatch to explain')
+        elif hyps[0].fit.immaterial:
+            hyps[0].notes.append(f'not claimed: the fitted effect is too small to be physics the model left out '
+                                 f'({hyps[0].fit.immaterial})')
         elif hyps[0].identifiable:
             verdict = hyps[0].effect
         else:
