@@ -28,7 +28,7 @@ import yaml
 
 from gmrt_common.params import to_flat
 
-__all__ = ['main', 'GraphLaunch', 'NodeSpec', 'node_specs']
+__all__ = ['main', 'GraphLaunch', 'NodeSpec', 'node_specs', 'flat_parameters', 'make_inprocess']
 
 _PR_SET_PDEATHSIG = 1
 
@@ -113,6 +113,36 @@ def node_specs(sc, record: bool = False) -> list[NodeSpec]:
     return specs
 
 
+def flat_parameters(spec: NodeSpec) -> dict:
+    """A node's parameters as {dotted name: value} (e.g. for rclpy parameter_overrides)."""
+    from gmrt_common.params import flatten
+    return flatten(spec.params)
+
+
+def make_inprocess(spec: NodeSpec):
+    """The node of a spec created in this process (rclpy initialised), its parameters as overrides."""
+    from rclpy.parameter import Parameter
+    overrides = [Parameter(k, value=v) for k, v in flat_parameters(spec).items()]
+    if spec.name == 'plant':
+        from gmrt_plant.plant_node import PlantNode
+        return PlantNode(parameter_overrides=overrides)
+    if spec.name == 'drive':
+        from gmrt_velocity_loop.drive_node import DriveNode
+        return DriveNode(parameter_overrides=overrides)
+    if spec.name in ('position_loop', 'lqg'):
+        from gmrt_common.graph import make_controller
+        from gmrt_position_loop.controller_node import ControllerNode
+        return ControllerNode(spec.name, lambda p, n=spec.name: make_controller(n, p),
+                              needs_drive_state=spec.name == 'lqg', parameter_overrides=overrides)
+    if spec.name == 'command_source':
+        from gmrt_position_loop.command_node import CommandNode
+        return CommandNode(parameter_overrides=overrides)
+    if spec.name == 'wind':
+        from gmrt_plant.wind_node import WindNode
+        return WindNode(parameter_overrides=overrides)
+    raise ValueError(spec.name)
+
+
 def write_params_file(spec: NodeSpec, path: Path) -> None:
     doc = {f'/{spec.name}': {'ros__parameters': spec.params}}
     path.write_text(f'# gmrt up: parameters of node {spec.name}\n' + yaml.safe_dump(doc, sort_keys=False))
@@ -176,6 +206,8 @@ class GraphLaunch:
             self.procs[s.name] = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                                   preexec_fn=_child_setup, start_new_session=True)
             logf.close()
+            with open(self.run_dir / 'pids.yaml', 'a') as fh:
+                fh.write(f'{s.name}: {self.procs[s.name].pid}\n')
             if self.verbose:
                 self.log(f'started {s.name} (pid {self.procs[s.name].pid}): ros2 run {s.package} {s.executable} '
                          f'--ros-args --params-file {pf}')
@@ -225,8 +257,11 @@ class GraphLaunch:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node('gmrt_up')
         self._spin_stop = False
-        spin = threading.Thread(target=self._spin, args=(node,), daemon=True)
-        recorder = None
+        self._ready = threading.Event()
+        self.recorder = None
+        self.recorder_error = None
+        self.bag_path = None
+        spin = threading.Thread(target=self._spin, args=(node, specs), daemon=True)
         rc = 0
         t_wall0 = None
         try:
@@ -235,9 +270,12 @@ class GraphLaunch:
             except FileNotFoundError as exc:
                 self.log(str(exc))
                 return 2
-            recorder = self._make_recorder(node, specs) if self.record else None
             self._watch(node)
             spin.start()
+            self._ready.wait(timeout=30.0)
+            if self.recorder_error is not None:
+                self.log(f'cannot record: {self.recorder_error}')
+                return 2
             if not self._wait_up(node, [s.name for s in specs]):
                 rc = 1 if self.dead() or not self.stop_requested else 0
                 return rc
@@ -250,9 +288,13 @@ class GraphLaunch:
             rc = self._monitor()
         finally:
             codes = self.stop_processes()
+            recorder = self.recorder
+            if recorder is not None:
+                recorder.set_custom('status', yaml.safe_dump({'ended': self.stop_reason or 'completed',
+                                                              'sim_time': self.sim_ns / 1e9}).strip())
             self._spin_stop = True
             if spin.is_alive():
-                spin.join(timeout=2.0)
+                spin.join(timeout=30.0)      # the recorder closes the bag in its own thread
             wall = time.monotonic() - t_wall0 if t_wall0 else 0.0
             self.summary.update({'sim_time': self.sim_ns / 1e9, 'wall_time': wall,
                                  'rtf': (self.sim_ns / 1e9) / wall if wall > 0 else 0.0, 'exit_codes': codes,
@@ -263,15 +305,12 @@ class GraphLaunch:
                 self.summary['cycles'] = int(plant.cycles)
                 self.summary['max_lateness'] = float(plant.max_lateness)
             if recorder is not None:
-                recorder.set_custom('status', yaml.safe_dump({'ended': self.stop_reason or 'completed',
-                                                              'sim_time': self.sim_ns / 1e9}).strip())
-                try:
-                    path = recorder.close()
-                    self.summary['bag'] = str(path)
+                if self.bag_path is not None:
+                    self.summary['bag'] = str(self.bag_path)
                     self.summary['messages'] = dict(recorder.counts)
-                    self.log(f'bag {path}: {sum(recorder.counts.values())} messages')
-                except Exception as exc:   # noqa: BLE001
-                    self.log(f'could not finalise the bag: {exc}')
+                    self.log(f'bag {self.bag_path}: {sum(recorder.counts.values())} messages')
+                else:
+                    self.log(f'could not finalise the bag: {self.recorder_error}')
                     rc = rc or 1
             node.destroy_node()
             rclpy.try_shutdown()
@@ -282,12 +321,28 @@ class GraphLaunch:
                      + f'; logs in {self.run_dir}')
         return rc
 
-    def _spin(self, node) -> None:
+    def _spin(self, node, specs) -> None:
+        """The runner's ROS thread: it owns the recorder (sqlite3 objects stay in one thread)."""
         from gmrt_common.ros_node import spin_hot
         try:
+            if self.record:
+                self.recorder = self._make_recorder(node, specs)
+        except Exception as exc:   # noqa: BLE001 - reported by the main thread
+            self.recorder_error = exc
+            self._ready.set()
+            return
+        self._ready.set()
+        try:
             spin_hot(node, until=lambda: self._spin_stop)
-        except Exception:   # noqa: BLE001 - context shut down
-            pass
+        except Exception as exc:   # noqa: BLE001 - the context shut down, or a recorder error
+            if not self._spin_stop:
+                self.log(f'recorder / monitor thread stopped: {exc!r}')
+        finally:
+            if self.recorder is not None:
+                try:
+                    self.bag_path = self.recorder.close()
+                except Exception as exc:   # noqa: BLE001
+                    self.recorder_error = exc
 
     def _on_signal(self, signum, _frame) -> None:
         if not self.stop_requested:
@@ -376,7 +431,11 @@ class GraphLaunch:
             if 'drive' in want and 'plant' in want:
                 matched = (node.count_subscribers('plant/measurement') >= 1 + bool(self.record)
                            and node.count_subscribers('drive/current') >= 1 + bool(self.record))
+            # the open-loop sources pace on /clock: they (and this runner) must hear it from the start
+            clock_readers = 1 + len(want & {'command_source', 'wind'})
+            matched = matched and node.count_subscribers('/clock') >= clock_readers
             if want <= have and matched and self._services_ready(node):
+                time.sleep(0.5)       # the graph shows both ends; give the pairwise matching a moment
                 return True
             time.sleep(0.1)
         self.log(f'timed out waiting for nodes: missing {", ".join(sorted(want - have)) or "topic matches"}')

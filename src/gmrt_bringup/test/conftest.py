@@ -1,22 +1,15 @@
-"""Shared fixtures: the repository's config directory."""
+"""ROS tests: each pytest session gets its own ROS domain so that parallel sessions do not talk."""
 import os
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[3]
-
-
-@pytest.fixture(scope='session')
-def config_dir() -> Path:
-    return ROOT / 'config'
-
-
-@pytest.fixture(scope='session')
-def azimuth(config_dir):
-    from gmrt_common.params import load_params
-    return load_params(config_dir / 'azimuth.yaml')
-
-
-os.environ.setdefault('GMRT_ROOT', str(ROOT))
+if 'GMRT_TEST_DOMAIN' in os.environ:
+    os.environ['ROS_DOMAIN_ID'] = os.environ['GMRT_TEST_DOMAIN']
+else:
+    os.environ['ROS_DOMAIN_ID'] = str(10 + os.getpid() % 90)   # 10..99; 0 stays for interactive use
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+@pytest.fixture(scope='session')
+def ros_domain():
+    return int(os.environ['ROS_DOMAIN_ID'])

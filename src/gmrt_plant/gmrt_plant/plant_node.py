@@ -35,8 +35,8 @@ __all__ = ['PlantNode', 'main']
 
 
 class PlantNode(GraphNode):
-    def __init__(self):
-        super().__init__('plant')
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
         self.rates, _ = graph_rates_param(self)
         self.p = effective(self.axis)
         limit = self.node_param('current_limit', 80.0, 'hardware limit of the applied armature current', 'A',

@@ -20,8 +20,8 @@ __all__ = ['WindNode', 'main']
 
 
 class WindNode(GraphNode):
-    def __init__(self):
-        super().__init__('wind')
+    def __init__(self, **kwargs):
+        super().__init__('wind', **kwargs)
         self.rates, _ = graph_rates_param(self)
         v = self.node_param('mean_speed', 10.0, 'mean wind speed at the dish', 'm/s', 0.0, 100.0)
         ti = self.node_param('turbulence', 0.15, 'turbulence intensity sigma_v / V_mean', '1', 0.0, 2.0)

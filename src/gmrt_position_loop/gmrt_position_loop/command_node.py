@@ -34,8 +34,8 @@ def _spec(node: GraphNode, name: str, doc: str):
 
 
 class CommandNode(GraphNode):
-    def __init__(self):
-        super().__init__('command_source')
+    def __init__(self, **kwargs):
+        super().__init__('command_source', **kwargs)
         self.rates, _ = graph_rates_param(self)
         self.ref_src, _ = _spec(self, 'reference', 'pointing reference, a command spec (YAML mapping, rad)')
         self.test_src, _ = _spec(self, 'test_input', 'velocity-loop test input, a command spec (YAML mapping, V)')

@@ -32,8 +32,8 @@ __all__ = ['ControllerNode', 'main']
 
 
 class ControllerNode(GraphNode):
-    def __init__(self, name: str, factory, needs_drive_state: bool = False):
-        super().__init__(name)
+    def __init__(self, name: str, factory, needs_drive_state: bool = False, **kwargs):
+        super().__init__(name, **kwargs)
         self.rates, _ = graph_rates_param(self)
         self.p = effective(self.axis)
         self.period = controller_period(self.p, name)

@@ -27,7 +27,7 @@ how it was made. Every key::
       clock_rate: 100.0            # Hz, /clock
       tacho_mode: linear           # hold | linear: the tacho over an exchange interval
       current_limit: 80.0          # A, the plant's hardware current limit
-      input_timeout: 2.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
+      input_timeout: 5.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
       nodes: [plant, drive, position_loop, lqg, command_source, wind]
 """
 from __future__ import annotations
@@ -64,7 +64,7 @@ class GraphSettings:
     clock_rate: float = 100.0
     tacho_mode: str = 'linear'
     current_limit: float = 80.0
-    input_timeout: float = 2.0
+    input_timeout: float = 5.0
     nodes: tuple[str, ...] = ALL_NODES
 
 

@@ -134,7 +134,7 @@ class DriveCore:
         if self.stopping:
             lvl = self.stop_level
             ramp = lvl - math.copysign(self.safe_stop_rate * self.h, lvl) * np.arange(1, n + 1)
-            total = np.maximum(ramp, 0.0) if lvl > 0 else np.minimum(ramp, 0.0)
+            total = np.maximum(ramp, 0.0) if lvl > 0 else np.minimum(ramp, 0.0) if lvl < 0 else np.zeros(n)
             self.stop_level = float(total[-1])
         else:
             total = demand + np.asarray(test, dtype=float) * np.ones(n)

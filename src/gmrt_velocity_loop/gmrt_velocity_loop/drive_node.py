@@ -41,8 +41,8 @@ __all__ = ['DriveNode', 'main']
 
 
 class DriveNode(GraphNode):
-    def __init__(self):
-        super().__init__('drive')
+    def __init__(self, **kwargs):
+        super().__init__('drive', **kwargs)
         self.rates, self.periods = graph_rates_param(self)
         self.p = effective(self.axis)
         controller = self.node_param('controller', 'position_loop',
