@@ -262,3 +262,20 @@ def test_noise_free_graph_recordings(azimuth, overrides, verdict):
     rec = _graph_recording(overrides)
     d = diagnose(rec, azimuth, jobs=2)
     assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]
+
+
+def test_motor_only_velocity_step(config_dir):
+    """The seed's section 2.2 bench test: motor alone, no antenna, no axis encoder."""
+    from gmrt_analysis.doctor.diagnose import diagnose
+    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_analysis.doctor.truth import synthesize
+    pm = load_params(config_dir / 'seed' / 'motor_test.yaml')
+    truth = replace(pm, {'effects.coulomb_friction.T_c': 2.5, 'effects.coulomb_friction.T_s': 3.2})
+    rec = synthesize(truth, 'velocity_step', np.random.default_rng(1), kind='motor_velocity_step')
+    d = diagnose(rec, pm, jobs=2)
+    assert d.verdict == 'coulomb_friction'
+    assert d.best.params['T_c'] == pytest.approx(2.5, rel=0.05)
+    na = {h.effect for h in d.hypotheses if h.status == 'not_applicable'}
+    assert na == {'backlash', 'inertia', 'stiffness'}
+    with pytest.raises(RecordingError, match='motor-only'):
+        diagnose(rec, load_params(config_dir / 'azimuth.yaml'))

@@ -64,6 +64,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     tick = progress or (lambda frac, note='': None)
     rec.validate()
     _check_compatible(rec, config)
+    notes = []
+    if config.sim.load == 'motor_only' and rec.encoder is not None:
+        # the bench motor has no axis encoder: the model's "encoder" would read the motor shaft
+        rec = dataclasses.replace(rec, encoder=None)
+        notes.append('encoder readings ignored: the model is the motor alone (sim.load = motor_only), '
+                     'which has no axis encoder')
     p = resolve(config)
     cache = SimCache()
     rp = Replayer(rec, p, cache)
@@ -97,7 +103,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     tick(1.0, 'done')
     n_sims = cache.runs + sum(f.n_sims for f in fits if getattr(f, '_remote', False))
     return Diagnosis(verdict=verdict, located=located, hypotheses=hyps, recording=rec, config=config,
-                     nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=list(rp.notes),
+                     nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
                      seconds=time.monotonic() - t0, n_sims=n_sims)
 
 

@@ -128,6 +128,7 @@ class CoulombFriction(Candidate):
             'motor Coulomb friction T_c with stiction T_s >= T_c (Karnopp, in the kernel)',
             'motion at the motor and velocity reversals; stiction needs the motor to stick',
             (Param('T_c', 0.05, 40.0, 'log', 'N m'), Param('dT_s', 0.0, 20.0, 'lin', 'N m')))
+        self.prezoom = 'T_c'
 
     def nominal(self, p):
         f = p.effects.coulomb_friction

@@ -194,6 +194,23 @@ def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, 
     elif cand.method == 'zoom':
         best_v, best_c = _zoom_search(params[0], ev, grid, nominal_v, c_nom, tick, beam=getattr(cand, 'beam', 1))
     else:
+        pz = getattr(cand, 'prezoom', None)
+        if pz is not None:
+            # a multi-resolution search along the main parameter first: its cost can have
+            # plateaus (friction above the available torque: the motor never moves)
+            q = next(q_ for q_ in params if q_.name == pz)
+            rest = {q_.name: nominal_v[q_.name] if q_.name != pz else None for q_ in params}
+            line = [({pz: g[pz]}, c) for g, c in grid if all(g.get(k, v) == v for k, v in rest.items() if k != pz)]
+
+            class _Line:
+                def __init__(self, ev):
+                    self.ev = ev
+
+                def __call__(self, v):
+                    return ev({**{k: v_ for k, v_ in rest.items() if k != pz}, **v})
+
+            zv, zc = _zoom_search(q, _Line(ev), line, {pz: nominal_v[pz]}, c_nom, lambda f: None, levels=3)
+            grid = grid + [({**{k: v_ for k, v_ in rest.items() if k != pz}, **zv}, zc)]
         best_v, best_c = _ls_search(params, ev, grid, nominal_v, c_nom, tick)
     if best_c >= c_nom:
         # nothing beats the nominal model: the candidate reduces to it (with its values)
@@ -375,7 +392,9 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
     except np.linalg.LinAlgError:
         cov_z = np.full((len(params), len(params)), math.inf)
     if not np.all(np.isfinite(cov_z)) or np.any(np.diag(cov_z) < 0):
-        cov_z = np.diag(np.where(np.diag(JtJ) > 0, infl / np.maximum(np.diag(JtJ), 1e-300), math.inf))
+        dj = np.diag(JtJ)
+        with np.errstate(divide='ignore', over='ignore'):
+            cov_z = np.diag(np.where(dj > 1e-200, infl / np.maximum(dj, 1e-200), math.inf))
     # propagate to the physical parameters
     names = list(res.params)
     G = np.zeros((len(names), len(params)))

@@ -140,8 +140,10 @@ def synthesize(p_truth: AxisParams, test: str, rng: np.random.Generator, noise_s
                 2 * math.pi * 50.0 * t + rng.uniform(0, 2 * math.pi))
         analog[name] = _adc(y, FULL_SCALE[name])
     meta = {'source': f'gmrt doctor-bench synthetic recording ({test})', 'test': test}
+    # the bench motor of the motor-only test has no axis encoder
+    enc = res.encoder.copy() if p_truth.sim.load == 'antenna' else None
     rec = Recording(kind=kind or ('composite' if test == 'composite' else test), t=t, analog=analog,
-                    t_tick=res.t_tick.copy(), encoder=res.encoder.copy(), meta=meta)
+                    t_tick=res.t_tick.copy(), encoder=enc, meta=meta)
     if loop == 'velocity':
         u = np.asarray(f(t), dtype=float) * np.ones(t.size)
         rec.test_input = _adc(u + k * NOISE['test_input'] * rng.standard_normal(t.size), FULL_SCALE['test_input'])
