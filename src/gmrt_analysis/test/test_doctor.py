@@ -279,3 +279,28 @@ def test_motor_only_velocity_step(config_dir):
     assert na == {'backlash', 'inertia', 'stiffness'}
     with pytest.raises(RecordingError, match='motor-only'):
         diagnose(rec, load_params(config_dir / 'azimuth.yaml'))
+
+
+def test_bag_with_time_running_backwards(tmp_path):
+    """Stamps that go backwards in the bag's own order are refused, naming the topic."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from gmrt_analysis.doctor.bagio import read_recording, typestore, write_recording
+    from gmrt_analysis.doctor.recording import RecordingError
+    good = write_recording(_velocity_recording(), tmp_path / 'good')
+    ts = typestore()
+    bad = tmp_path / 'bad'
+    w = Writer(bad, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns = {}
+    with AnyReader([good], default_typestore=ts) as r:
+        for k, (conn, t_ns, raw) in enumerate(r.messages()):
+            if conn.topic not in conns:
+                conns[conn.topic] = w.add_connection(conn.topic, conn.msgtype, typestore=ts)
+            msg = r.deserialize(raw, conn.msgtype)
+            if conn.topic == 'plant/measurement' and k == 400:
+                msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 5_000_000    # back to t = 0.005 s
+            w.write(conns[conn.topic], t_ns, ts.serialize_cdr(msg, conn.msgtype))
+    w.close()
+    with pytest.raises(RecordingError, match=r'plant/measurement: time runs backwards'):
+        read_recording(bad)

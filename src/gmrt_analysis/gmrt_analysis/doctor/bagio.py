@@ -173,6 +173,15 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags raises many kinds on a broken bag
         raise RecordingError(f'{path}: not a readable bag ({type(exc).__name__}: {exc})') from None
+    # header stamps must not run backwards in the order the bag holds the messages
+    for topic, lst in rows.items():
+        t = np.array([r[0] for r in lst])
+        back = np.flatnonzero(np.diff(t) < -1e-9)
+        if back.size:
+            i = int(back[0])
+            raise RecordingError(f'{path}: topic {topic}: time runs backwards at message {i + 1}: '
+                                 f'stamp {t[i]:.6g} s then {t[i + 1]:.6g} s'
+                                 + (f' ({back.size} places)' if back.size > 1 else ''))
     series = {}
     for topic, lst in rows.items():
         if topic == TOPICS['test_input']:
