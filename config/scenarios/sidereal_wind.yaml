@@ -4,7 +4,7 @@ name: sidereal_wind
 description: steady sidereal track from t = 0 under Davenport gusts (10 m/s, 15 % turbulence); swap to lqg with `ros2 param set /drive controller lqg`
 params: ../azimuth.yaml
 overrides: {}
-duration: 300.0            # s of sim time
+duration: 600.0            # s of sim time (about 2.5 min wall in lockstep)
 initial: tracking          # steady tracking of the ramp's rate against the first wind sample
 controller: position_loop
 switches: []

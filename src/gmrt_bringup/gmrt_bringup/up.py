@@ -73,10 +73,8 @@ def node_specs(sc, record: bool = False) -> list[NodeSpec]:
                         seconds(rates.wind)).sample()[0]
     init = initial_conditions(p, sc, tau0)
     common = {'mode': g.mode, 'exchange_rate': float(g.exchange_rate), 'state_rate': float(g.state_rate),
-              'wind_rate': float(g.wind_rate), 'clock_rate': float(g.clock_rate), 'controllers': ctrls or [''],
+              'wind_rate': float(g.wind_rate), 'clock_rate': float(g.clock_rate), 'controllers': ctrls,
               'input_timeout': float(g.input_timeout)}
-    if not ctrls:
-        common['controllers'] = ['position_loop']
     specs = []
     if sc.has('plant'):
         specs.append(NodeSpec('plant', 'gmrt_plant', 'plant', {

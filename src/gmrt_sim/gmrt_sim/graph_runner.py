@@ -62,14 +62,14 @@ FIELDS = {
 
 
 def controllers_of(sc: GraphScenario) -> tuple[str, ...]:
-    """Controllers the drive listens to (and that run as hosts) in a scenario."""
-    return tuple(c for c in ('position_loop', 'lqg') if sc.has(c))
+    """Controllers the drive listens to in a scenario (whether or not their nodes run)."""
+    return tuple(sc.graph.controllers)
 
 
 def graph_rates(p, sc: GraphScenario) -> Rates:
     """The time grid of a scenario's graph (p: the effective parameter set)."""
     g = sc.graph
-    periods = [controller_period(p, 'position_loop')] + ([controller_period(p, 'lqg')] if sc.has('lqg') else [])
+    periods = [controller_period(p, c) for c in ('position_loop',) + controllers_of(sc)]
     return Rates.from_hz(p.sim.h, g.exchange_rate, base_tick(periods), g.state_rate, g.wind_rate, g.clock_rate)
 
 
@@ -146,8 +146,8 @@ class GraphRunner:
     def run(self, progress: Callable[[float], None] | None = None) -> GraphResult:
         sc, p, r = self.sc, self.p, self.rates
         g = sc.graph
-        names = controllers_of(sc)
-        periods = {c: controller_period(p, c) for c in (names or ('position_loop',))}
+        periods = {c: controller_period(p, c) for c in controllers_of(sc)}
+        names = tuple(c for c in ('position_loop', 'lqg') if sc.has(c))     # the controllers that run here
         wind = None
         if sc.wind is not None:
             w = sc.wind

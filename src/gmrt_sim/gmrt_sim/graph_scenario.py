@@ -29,6 +29,8 @@ how it was made. Every key::
       current_limit: 80.0          # A, the plant's hardware current limit
       input_timeout: 5.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
       nodes: [plant, drive, position_loop, lqg, command_source, wind]
+      controllers: [position_loop, lqg]   # demand topics the drive listens to (<name>/demand); add the
+                                   # name of an outside controller here (it ticks at position_loop.T)
 """
 from __future__ import annotations
 
@@ -48,7 +50,6 @@ __all__ = ['GraphSettings', 'GraphScenario', 'load_scenario', 'scenario_from_dic
            'ScenarioError']
 
 ALL_NODES = ('plant', 'drive', 'position_loop', 'lqg', 'command_source', 'wind')
-_CONTROLLERS = ('position_loop', 'lqg', 'none')
 
 
 class ScenarioError(ValueError):
@@ -66,6 +67,7 @@ class GraphSettings:
     current_limit: float = 80.0
     input_timeout: float = 5.0
     nodes: tuple[str, ...] = ALL_NODES
+    controllers: tuple[str, ...] = ('position_loop', 'lqg')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,7 +96,8 @@ class GraphScenario:
              'switches': [{'t': t, 'controller': c} for t, c in self.switches],
              'reference': dict(self.reference), 'test_input': dict(self.test_input),
              'wind': None if self.wind is None else dict(self.wind),
-             'graph': {**dataclasses.asdict(self.graph), 'nodes': list(self.graph.nodes)}}
+             'graph': {**dataclasses.asdict(self.graph), 'nodes': list(self.graph.nodes),
+                       'controllers': list(self.graph.controllers)}}
         return d
 
     def with_(self, **changes) -> 'GraphScenario':
@@ -162,15 +165,23 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     initial = need('initial', str, 'rest')
     if initial not in ('rest', 'tracking'):
         raise ScenarioError(f"{source}: 'initial' must be rest or tracking, got {initial!r}")
+    g = doc.get('graph') or {}
+    if not isinstance(g, dict):
+        raise ScenarioError(f"{source}: 'graph' must be a mapping")
+    ctrls = tuple(g.get('controllers', ('position_loop', 'lqg')))
+    if not ctrls or len(set(ctrls)) != len(ctrls) or 'none' in ctrls or \
+            not all(isinstance(c, str) and c.isidentifier() for c in ctrls):
+        raise ScenarioError(f"{source}: graph.controllers must be distinct names (not 'none'), got {list(ctrls)}")
+    allowed = ctrls + ('none',)
     controller = need('controller', str, 'position_loop')
-    if controller not in _CONTROLLERS:
-        raise ScenarioError(f"{source}: 'controller' must be one of {', '.join(_CONTROLLERS)}, got {controller!r}")
+    if controller not in allowed:
+        raise ScenarioError(f"{source}: 'controller' must be one of {', '.join(allowed)}, got {controller!r}")
     switches = []
     for i, sw in enumerate(need('switches', list, []) or []):
         if not isinstance(sw, dict) or set(sw) != {'t', 'controller'}:
             raise ScenarioError(f"{source}: switches[{i}] must be {{t: seconds, controller: name}}")
-        if sw['controller'] not in _CONTROLLERS:
-            raise ScenarioError(f"{source}: switches[{i}].controller must be one of {', '.join(_CONTROLLERS)}")
+        if sw['controller'] not in allowed:
+            raise ScenarioError(f"{source}: switches[{i}].controller must be one of {', '.join(allowed)}")
         switches.append((float(sw['t']), str(sw['controller'])))
     for key in ('reference', 'test_input'):
         spec = doc.get(key) or {'kind': 'zero'}
@@ -184,13 +195,12 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
         req = {'mean_speed', 'turbulence', 'torque_coefficient', 'seed'}
         if not isinstance(wind, dict) or set(wind) != req:
             raise ScenarioError(f"{source}: 'wind' must have exactly the keys {', '.join(sorted(req))}")
-    g = doc.get('graph') or {}
-    if not isinstance(g, dict):
-        raise ScenarioError(f"{source}: 'graph' must be a mapping")
+    g = dict(g)
     fields = {f.name: f for f in dataclasses.fields(GraphSettings)}
     bad = set(g) - set(fields)
     if bad:
         raise ScenarioError(f"{source}: graph: unknown key(s) {', '.join(sorted(bad))}; allowed: {', '.join(fields)}")
+    g['controllers'] = ctrls
     if 'nodes' in g:
         g['nodes'] = tuple(g['nodes'])
         unknown = set(g['nodes']) - set(ALL_NODES)
