@@ -1,6 +1,6 @@
 # What the axis hardware measures. Published by the plant once per plant<->drive
 # exchange interval on plant/measurement (the drive's input), and the same sample
-# once per controller tick on plant/encoder (the controllers' input).
+# once per base controller tick on plant/encoder (the controllers' input).
 # Sample taken at sim time t = step x exchange period (header.stamp).
 
 uint8 INTERLOCK_OVERSPEED = 1           # motor speed beyond limits.speed_max (2000 rpm): drive cut, brake on (latched)
