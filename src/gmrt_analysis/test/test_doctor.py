@@ -276,7 +276,7 @@ def test_motor_only_velocity_step(config_dir):
     assert d.verdict == 'coulomb_friction'
     assert d.best.params['T_c'] == pytest.approx(2.5, rel=0.05)
     na = {h.effect for h in d.hypotheses if h.status == 'not_applicable'}
-    assert na == {'backlash', 'inertia', 'stiffness'}
+    assert na == {'backlash', 'inertia', 'stiffness', 'quantization'}   # no mesh, no structure, no encoder
     with pytest.raises(RecordingError, match='motor-only'):
         diagnose(rec, load_params(config_dir / 'azimuth.yaml'))
 
