@@ -39,9 +39,9 @@ __all__ = ['noise_floors', 'locate', 'regimes', 'summary_lines']
 WINDOW_S = 0.2
 REVERSAL_S = 0.15
 #: replay fidelity: differences below this share of a signal's rms deviation are not called
-#: a mismatch (the node graph, with its loops split and exchanged every 2 ms, agrees with the
-#: batch simulator the doctor replays with to 0.005 % (tacho) - 0.45 % (current) of the
-#: signal's rms on the seed's velocity step)
+#: a mismatch (a noise-free recording of the node graph, its loops split and exchanged every
+#: 5 ms, differs from the batch simulator the doctor replays with by 0.04-1.2 % of the
+#: signal's rms on the seed's scenarios; docs/doctor.md "Noise floor")
 FIDELITY = 0.005
 
 
