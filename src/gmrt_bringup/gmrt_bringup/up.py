@@ -349,21 +349,23 @@ class GraphLaunch:
 
     def _watch(self, node) -> None:
         from rosgraph_msgs.msg import Clock
-        from gmrt_common.ros_node import CLOCK_QOS, STATUS_QOS, stamp_ns
+        from gmrt_common.ros_node import CLOCK_SUB_QOS, REALTIME_SUB_QOS, STATUS_QOS, stamp_ns
         from gmrt_msgs.msg import Status
 
         def on_clock(m):
             self.sim_ns = max(self.sim_ns, stamp_ns(m.clock))
 
-        node.create_subscription(Clock, '/clock', on_clock, CLOCK_QOS)
+        node.create_subscription(Clock, '/clock', on_clock, CLOCK_SUB_QOS)
+        # real time: read best effort, so that this (normal-priority) process never holds a node up
+        sq = STATUS_QOS if self.sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
         for name in self.procs:
             topic = {'command_source': 'command/status'}.get(name, f'{name}/status')
-            node.create_subscription(Status, topic, lambda m, n=name: self.statuses.__setitem__(n, m), STATUS_QOS)
+            node.create_subscription(Status, topic, lambda m, n=name: self.statuses.__setitem__(n, m), sq)
 
     def _make_recorder(self, node, specs):
         from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, project_version
         from rosgraph_msgs.msg import Clock
-        from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, STATUS_QOS
+        from gmrt_common.ros_node import CLOCK_QOS, CLOCK_SUB_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
         from gmrt_sim.graph_runner import controllers_of
         import importlib
         sc = self.sc
@@ -387,7 +389,9 @@ class GraphLaunch:
             mtype = MSG_TYPES[topic]
             pkg, _, cls = mtype.split('/')
             msg_cls = getattr(importlib.import_module(f'{pkg}.msg'), cls)
-            qos = CLOCK_QOS if topic == '/clock' else STATUS_QOS if topic.endswith('/status') else LOCKSTEP_QOS
+            fast = LOCKSTEP_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
+            status = STATUS_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
+            qos = CLOCK_SUB_QOS if topic == '/clock' else status if topic.endswith('/status') else fast
             w.add_topic(topic, mtype)
             node.create_subscription(msg_cls, topic, lambda raw, t=topic: self._record(w, t, raw), qos, raw=True)
         self.recorded_topics = topics

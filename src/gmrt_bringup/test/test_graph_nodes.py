@@ -18,7 +18,7 @@ from gmrt_bringup.bag import MSG_TYPES
 from gmrt_bringup.replay import compare_results, recorded_inputs
 from gmrt_bringup.up import make_inprocess, node_specs
 from gmrt_common.graph import TOPICS
-from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, stamp, stamp_ns
+from gmrt_common.ros_node import CLOCK_SUB_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, stamp, stamp_ns
 from gmrt_msgs.msg import AppliedDemand, Demand, DriveCurrent, Measurement, Status
 from gmrt_sim.graph_runner import GraphRunner, graph_rates
 from gmrt_sim.graph_scenario import load_scenario
@@ -56,7 +56,8 @@ class Collector(Node):
             qos = STATUS_QOS if t.endswith('status') else LOCKSTEP_QOS
             self.create_subscription(typ, t, lambda m, t=t: self.rows[t].append(_msg_row(m)), qos)
         self.clock_ns = 0
-        self.create_subscription(Clock, '/clock', lambda m: setattr(self, 'clock_ns', stamp_ns(m.clock)), CLOCK_QOS)
+        self.create_subscription(Clock, '/clock', lambda m: setattr(self, 'clock_ns', stamp_ns(m.clock)),
+                                 CLOCK_SUB_QOS)
 
     def result(self) -> dict:
         out = {}

@@ -12,6 +12,7 @@ import array
 import math
 import os
 import sys
+import threading
 import time
 import traceback
 from typing import Any, Callable
@@ -30,7 +31,8 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
-__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'run_node', 'ConfigError',
+__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS',
+           'REALTIME_SUB_QOS', 'run_node', 'ConfigError',
            'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
 
 #: lockstep topics: nothing may be lost, and a late subscriber gets what it missed
@@ -39,8 +41,16 @@ __all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOC
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: /clock is published reliable (any subscriber matches) and read best effort by the graph (ROS's
+#: clock QoS): a reliable reader that falls behind makes a reliable writer wait, and the plant must not
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+CLOCK_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE)
+#: real-time mode: how the nodes outside the hard loop (controllers, recorder) read the fast topics,
+#: for the same reason (they take the latest; nothing waits for them)
+REALTIME_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                              durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

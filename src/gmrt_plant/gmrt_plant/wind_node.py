@@ -11,7 +11,7 @@ from __future__ import annotations
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, seconds
-from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
+from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
                                   stamp_ns)
 from gmrt_msgs.msg import Status, WindTorque
 from gmrt_plant.wind import WindCore
@@ -34,7 +34,7 @@ class WindNode(GraphNode):
         self.core = WindCore(v, ti, k, seed, seconds(self.rates.wind))
         self.pub = self.create_publisher(WindTorque, TOPICS['wind'], LOCKSTEP_QOS)
         self.make_status(Status, TOPICS['wind_status'])
-        self.create_subscription(Clock, '/clock', lambda m: self.publish_until(stamp_ns(m.clock)), CLOCK_QOS)
+        self.create_subscription(Clock, '/clock', lambda m: self.publish_until(stamp_ns(m.clock)), CLOCK_SUB_QOS)
         self.publish_until(0)
 
     def publish_until(self, now_ns: int) -> None:

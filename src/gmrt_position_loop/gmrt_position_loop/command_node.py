@@ -16,7 +16,7 @@ import yaml
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, reference_at, test_chunk
-from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
+from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Reference, Status, TestInput
 from gmrt_position_loop.commands import from_spec
@@ -45,7 +45,7 @@ class CommandNode(GraphNode):
         self.pub_test = self.create_publisher(TestInput, TOPICS['test_input'], LOCKSTEP_QOS)
         self.make_status(Status, TOPICS['command_status'])
         self.next = 0
-        self.create_subscription(Clock, '/clock', self.on_clock, CLOCK_QOS)
+        self.create_subscription(Clock, '/clock', self.on_clock, CLOCK_SUB_QOS)
         self.publish_until(0)
 
     def on_clock(self, msg: Clock) -> None:

@@ -24,7 +24,8 @@ import time
 
 from gmrt_common.graph import TOPICS, ControllerHost, controller_meas, controller_period, demand_topic, seconds
 from gmrt_common.graph import InputGuard
-from gmrt_common.ros_node import LOCKSTEP_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp, stamp_ns
+from gmrt_common.ros_node import (LOCKSTEP_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
+                                  stamp, stamp_ns)
 from gmrt_msgs.msg import AppliedDemand, Demand, DriveState, Measurement, Reference, Status
 from gmrt_sim.effects import effective
 
@@ -63,11 +64,12 @@ class ControllerNode(GraphNode):
         self.silent_inputs: set[str] = set()
         self.next_tick = 0
         self.t_start = time.monotonic()
-        self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, LOCKSTEP_QOS)
-        self.create_subscription(Reference, TOPICS['reference'], self.on_reference, LOCKSTEP_QOS)
-        self.create_subscription(AppliedDemand, TOPICS['applied'], self.on_applied, LOCKSTEP_QOS)
+        qos = LOCKSTEP_QOS if self.mode == 'lockstep' else REALTIME_SUB_QOS
+        self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, qos)
+        self.create_subscription(Reference, TOPICS['reference'], self.on_reference, qos)
+        self.create_subscription(AppliedDemand, TOPICS['applied'], self.on_applied, qos)
         if needs_drive_state:
-            self.create_subscription(DriveState, TOPICS['drive_state'], self.on_dstate, LOCKSTEP_QOS)
+            self.create_subscription(DriveState, TOPICS['drive_state'], self.on_dstate, qos)
         if self.mode == 'lockstep':
             self.create_timer(0.1, self.try_tick)
 
