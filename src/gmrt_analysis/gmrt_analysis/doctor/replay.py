@@ -374,11 +374,18 @@ class Replayer:
             aux['E_max'] = np.full(rec.t.size, sim.p.current_loop.E_max)
         enc = theta = dem = None
         if rec.t_tick is not None:
-            j = np.clip(np.round(rec.t_tick / sim.T).astype(int), 0, res.t_tick.size - 1)
-            enc = res.encoder[j]
-            dem = res.demand[j]
+            # the recording's ticks may be the graph's base ticks (20 Hz with the LQG node
+            # in the graph), not only the position loop's 10 Hz: the encoder is read from
+            # the dish angle at each recorded instant, the DAC output held from its tick
             th = res.signal('theta_c')
             theta = np.interp(rec.t_tick, np.r_[0.0, res.t], np.r_[sc.theta0, th])
+            q = sim.p.effects.quantization
+            enc = np.floor(theta / encoder_lsb(q.encoder_bits) + 1e-9) * encoder_lsb(q.encoder_bits) \
+                if q.enabled else theta.copy()
+            j = np.clip(np.floor(rec.t_tick / sim.T + 1e-6).astype(int), 0, res.t_tick.size - 1)
+            on_tick = np.abs(rec.t_tick - j * sim.T) < 1e-6
+            enc = np.where(on_tick, res.encoder[j], enc)
+            dem = res.demand[j]
         return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
 
     @staticmethod
