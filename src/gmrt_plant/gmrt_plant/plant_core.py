@@ -11,7 +11,9 @@ Hardware limits (what the real axis enforces):
 
 * current: each applied sample is clamped to +-``current_limit`` (80 A for the
   equivalent motor, 2 x 40 A);
-* overspeed: |omega_m| > limits.speed_max (2000 rpm) trips the drive;
+* overspeed: |omega_m| > overspeed_factor x limits.speed_max trips the drive (the
+  2000 rpm of limits.speed_max itself is what a full 10 V demand asks for, and the
+  velocity-demand limit keeps it there; the trip sits above it, at 110 % by default);
 * final limit switches: the axis angle beyond limits.travel_min / travel_max
   (azimuth +-270 deg, elevation 15..110 deg) while moving outward trips it.
 
@@ -101,8 +103,9 @@ class PlantCore:
     """Plant stepping by exchange intervals of `n_sub` steps of h."""
 
     def __init__(self, p: AxisParams, n_sub: int, current_limit: float = 80.0,
-                 initial_state: np.ndarray | None = None, theta0: float = 0.0):
+                 initial_state: np.ndarray | None = None, theta0: float = 0.0, overspeed_factor: float = 1.1):
         self.p = p
+        self.overspeed = float(overspeed_factor) * p.limits.speed_max
         self.h = p.sim.h
         self.n_sub = int(n_sub)
         self.current_limit = float(current_limit)
@@ -188,7 +191,7 @@ class PlantCore:
         lim = self.p.limits
         x = self.x
         trip = 0
-        if abs(x[self.i_omega]) > lim.speed_max:
+        if abs(x[self.i_omega]) > self.overspeed:
             trip |= INTERLOCK_OVERSPEED
         th = x[self.i_theta]
         w = x[self.i_omega]
@@ -246,10 +249,10 @@ class PlantLogic:
 
     def __init__(self, p: AxisParams, rates, current_limit: float = 80.0, initial_state=None,
                  theta0: float = 0.0, wind_expected: bool = False, current_reject: float | None = None,
-                 wind_torque_max: float = 1e8):
+                 wind_torque_max: float = 1e8, overspeed_factor: float = 1.1):
         from gmrt_common.graph import InputGuard
         self.rates = rates
-        self.core = PlantCore(p, rates.n_sub, current_limit, initial_state, theta0)
+        self.core = PlantCore(p, rates.n_sub, current_limit, initial_state, theta0, overspeed_factor)
         reject = 10.0 * current_limit if current_reject is None else current_reject
         self.current_guard = InputGuard('drive/current', -reject, reject, 'A')
         self.wind_guard = InputGuard('wind/torque', -wind_torque_max, wind_torque_max, 'N m')

@@ -42,6 +42,8 @@ class PlantNode(GraphNode):
         limit = self.node_param('current_limit', 80.0, 'hardware limit of the applied armature current', 'A',
                                 0.1, 1e4)
         self.wind_input = self.node_param('use_wind', True, 'wait for / use wind/torque samples')
+        overspeed = self.node_param('overspeed_factor', 1.1, 'the overspeed interlock trips above this factor '
+                                    'x limits.speed_max', '1', 1.0, 3.0)
         init = self.node_param('initial_state', [0.0], 'initial mechanics state (rad, rad/s; [0.0]: rest at theta0)')
         theta0 = self.node_param('theta0', 0.0, 'axis angle at rest (used without initial_state)', 'rad', -10.0, 10.0)
         self.duration = self.node_param('duration', 0.0, 'stop after this much sim time (0: run on)', 's', 0.0, 1e9)
@@ -51,7 +53,7 @@ class PlantNode(GraphNode):
                         read_only=False)
         try:
             self.logic = PlantLogic(self.p, self.rates, limit, init if len(init) > 1 else None, theta0,
-                                    wind_expected=self.wind_input)
+                                    wind_expected=self.wind_input, overspeed_factor=overspeed)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         self.input_guards = [self.logic.current_guard, self.logic.wind_guard]

@@ -38,10 +38,15 @@ def test_current_clamped_at_the_hardware_limit(p):
 
 def test_overspeed_trips_and_brakes(p):
     x = rest_state(p)
-    x[1] = 1.01 * p.limits.speed_max          # omega_m beyond 2000 rpm
+    x[1] = 1.12 * p.limits.speed_max          # omega_m beyond 110 % of 2000 rpm
     x[3] = x[1] / p.mechanics.N
     x[5] = x[3] / p.mechanics.N_s
     x[7] = x[5]
+    x2 = x.copy()
+    x2[[1, 3, 5, 7]] *= 1.05 / 1.12                   # 105 %: a full-demand overshoot, no trip
+    ok = PlantCore(p, 10, initial_state=x2)
+    ok.advance(np.zeros(10))
+    assert not ok.interlock
     core = PlantCore(p, 10, initial_state=x)
     core.advance(np.zeros(10))
     assert core.interlock & INTERLOCK_OVERSPEED
