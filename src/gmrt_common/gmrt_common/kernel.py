@@ -97,17 +97,18 @@ class Config:
         return int(self.cfg[N_CLAMP] + self.cfg[N_SAT] + self.cfg[N_BL])
 
 
-@njit(cache=True)
-def _row(Cm, Dm, r, x, u):
+@njit(cache=True, inline='always')
+def _row(C, D, m, r, x, u):
+    """Output row r of mode m: C[m, r] x + D[m, r] u (indexing the stacks directly, no views)."""
     acc = 0.0
     for j in range(x.shape[0]):
-        acc += Cm[r, j] * x[j]
+        acc += C[m, r, j] * x[j]
     for j in range(u.shape[0]):
-        acc += Dm[r, j] * u[j]
+        acc += D[m, r, j] * u[j]
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def select_mode(x, u, C, D, cfg, idx):
     """Mode index for state x and held inputs u; writes hold/offset inputs into u and projects v5."""
     n_cl = int(cfg[N_CLAMP])
@@ -115,7 +116,7 @@ def select_mode(x, u, C, D, cfg, idx):
     n_bl = int(cfg[N_BL])
     m = 0
     for c in range(n_cl):
-        vfree = _row(C[0], D[0], idx[O_VFREE + c], x, u)
+        vfree = _row(C, D, 0, idx[O_VFREE + c], x, u)
         lim = cfg[CL_LIM + c]
         if vfree > lim:
             m |= 1 << c
@@ -124,7 +125,7 @@ def select_mode(x, u, C, D, cfg, idx):
             m |= 1 << c
             u[idx[U_VHOLD + c]] = -lim
     for c in range(n_bl):
-        delta = _row(C[0], D[0], idx[O_DELTA + c], x, u)
+        delta = _row(C, D, 0, idx[O_DELTA + c], x, u)
         half = cfg[BL_HALF + c]
         if delta > half:
             u[idx[U_TAU_BL + c]] = -cfg[BL_K + c] * half
@@ -138,16 +139,141 @@ def select_mode(x, u, C, D, cfg, idx):
         v5 = x[i5]
         lim5 = cfg[SA_LIM + c]
         if v5 >= lim5 or v5 <= -lim5:
-            dv5 = _row(C[m], D[m], idx[O_DV5 + c], x, u)
+            dv5 = _row(C, D, m, idx[O_DV5 + c], x, u)
             if (v5 > 0.0 and dv5 > 0.0) or (v5 < 0.0 and dv5 < 0.0):
                 m |= 1 << (n_cl + c)
                 x[i5] = lim5 if v5 > 0.0 else -lim5
     return m
 
 
+@njit(cache=True, inline='always')
+def _mode_at(x, u, C, D, cfg, idx):
+    """Mode bits at state x with held inputs u, read only (no holds written, no projection)."""
+    n_cl = int(cfg[N_CLAMP])
+    n_sa = int(cfg[N_SAT])
+    n_bl = int(cfg[N_BL])
+    m = 0
+    for c in range(n_cl):
+        if abs(_row(C, D, 0, idx[O_VFREE + c], x, u)) > cfg[CL_LIM + c]:
+            m |= 1 << c
+    for c in range(n_bl):
+        if abs(_row(C, D, 0, idx[O_DELTA + c], x, u)) <= cfg[BL_HALF + c]:
+            m |= 1 << (n_cl + n_sa + c)
+    for c in range(n_sa):
+        v5 = x[idx[I_V5 + c]]
+        if v5 >= cfg[SA_LIM + c] or v5 <= -cfg[SA_LIM + c]:
+            dv5 = _row(C, D, m, idx[O_DV5 + c], x, u)
+            if (v5 > 0.0 and dv5 > 0.0) or (v5 < 0.0 and dv5 < 0.0):
+                m |= 1 << (n_cl + c)
+    return m
+
+
+@njit(cache=True, inline='always')
+def _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xn):
+    """xn = Phi[m] x + Gam[m] u with the implicit friction torques written into u and applied."""
+    nx = x.shape[0]
+    nu = u.shape[0]
+    n_fr = int(cfg[N_FRIC])
+    for c in range(n_fr):
+        u[idx[U_TAU_F + c]] = 0.0
+    Pm = Phi[m]
+    Gm = Gam[m]
+    for i in range(nx):
+        acc = 0.0
+        for j in range(nx):
+            acc += Pm[i, j] * x[j]
+        for j in range(nu):
+            acc += Gm[i, j] * u[j]
+        xn[i] = acc
+    eps = 1e-9
+    for c in range(n_fr):
+        i_om = idx[I_OMEGA + c]
+        u_f = idx[U_TAU_F + c]
+        g = Gm[i_om, u_f]
+        w0 = x[i_om]
+        w1 = xn[i_om]
+        Tc = cfg[F_TC + c]
+        Ts = cfg[F_TS + c]
+        if w0 > eps or w0 < -eps:
+            s0 = 1.0 if w0 > 0.0 else -1.0
+            w1c = w1 - g * Tc * s0
+            if w1c * s0 >= 0.0:
+                tau = -Tc * s0
+            else:
+                tau = -w1 / g
+                if tau > Ts:
+                    tau = Ts
+                elif tau < -Ts:
+                    tau = -Ts
+        else:
+            tau = -w1 / g
+            if tau > Ts or tau < -Ts:
+                tau = -Tc if w1 > 0.0 else Tc
+        for i in range(nx):
+            xn[i] += Gm[i, u_f] * tau
+        u[u_f] = tau
+
+
+@njit(cache=True, inline='always')
+def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
+    """Fraction of the step (0..1) at which the earliest changed channel switched.
+
+    Each channel's switching function is interpolated linearly between the
+    start and the end of the step: |free command| - limit, |mesh twist| -
+    half gap, |v5| - rail (entering saturation), outward push dv5 (leaving it).
+    """
+    n_cl = int(cfg[N_CLAMP])
+    n_sa = int(cfg[N_SAT])
+    n_bl = int(cfg[N_BL])
+    alpha = 1.0
+    for c in range(n_cl):
+        b = 1 << c
+        if (m0 & b) != (m1 & b):
+            r = idx[O_VFREE + c]
+            g0 = abs(_row(C, D, 0, r, x0, u0)) - cfg[CL_LIM + c]
+            g1 = abs(_row(C, D, 0, r, x1, u1)) - cfg[CL_LIM + c]
+            if g0 != g1:
+                a = g0 / (g0 - g1)
+                if 0.0 <= a < alpha:
+                    alpha = a
+    for c in range(n_bl):
+        b = 1 << (n_cl + n_sa + c)
+        if (m0 & b) != (m1 & b):
+            r = idx[O_DELTA + c]
+            g0 = abs(_row(C, D, 0, r, x0, u0)) - cfg[BL_HALF + c]
+            g1 = abs(_row(C, D, 0, r, x1, u1)) - cfg[BL_HALF + c]
+            if g0 != g1:
+                a = g0 / (g0 - g1)
+                if 0.0 <= a < alpha:
+                    alpha = a
+    for c in range(n_sa):
+        b = 1 << (n_cl + c)
+        if (m0 & b) != (m1 & b):
+            i5 = idx[I_V5 + c]
+            if m1 & b:   # entering: |v5| reaches the rail
+                g0 = abs(x0[i5]) - cfg[SA_LIM + c]
+                g1 = abs(x1[i5]) - cfg[SA_LIM + c]
+            else:        # leaving: the outward push reverses
+                r = idx[O_DV5 + c]
+                s = 1.0 if x0[i5] > 0.0 else -1.0
+                g0 = s * _row(C, D, m0, r, x0, u0)
+                g1 = s * _row(C, D, m0, r, x1, u1)
+            if g0 != g1:
+                a = g0 / (g0 - g1)
+                if 0.0 <= a < alpha:
+                    alpha = a
+    return alpha
+
+
 @njit(cache=True)
 def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_out):
     """Step `x` (modified in place) through the rows of `u_ext` (n, n_u).
+
+    The mode is chosen at the start of each step; when the state at the end
+    of the step belongs to another mode, the switching instant is located by
+    interpolation and the step becomes the blend (alpha, 1 - alpha) of the
+    two modes' steps, so the response moves continuously with the parameters
+    (no whole-step jumps at a rail, a limit or a gap edge).
 
     Writes outputs ``C[m] x + D[m] u`` and the state after every `out_every`-th
     step into `y_out` and `x_out` (rows: n // out_every), and the mode used into
@@ -157,54 +283,45 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
     nx = x.shape[0]
     nu = u_ext.shape[1]
     u = np.empty(nu)
-    xn = np.empty(nx)
-    n_fr = int(cfg[N_FRIC])
+    u1 = np.empty(nu)
+    xa = np.empty(nx)
+    xb = np.empty(nx)
+    xp = np.empty(nx)
+    n_cl = int(cfg[N_CLAMP])
     n_sa = int(cfg[N_SAT])
-    eps = 1e-9
     rows = 0
     for k in range(n):
         for j in range(nu):
             u[j] = u_ext[k, j]
         m = select_mode(x, u, C, D, cfg, idx)
-        for c in range(n_fr):
-            u[idx[U_TAU_F + c]] = 0.0
-        Pm = Phi[m]
-        Gm = Gam[m]
-        for i in range(nx):
-            acc = 0.0
-            for j in range(nx):
-                acc += Pm[i, j] * x[j]
+        _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xa)
+        # which mode does the end of the step belong to?
+        m1 = _mode_at(xa, u, C, D, cfg, idx)
+        if m1 != m:
             for j in range(nu):
-                acc += Gm[i, j] * u[j]
-            xn[i] = acc
-        for c in range(n_fr):
-            i_om = idx[I_OMEGA + c]
-            u_f = idx[U_TAU_F + c]
-            g = Gm[i_om, u_f]
-            w0 = x[i_om]
-            w1 = xn[i_om]
-            Tc = cfg[F_TC + c]
-            Ts = cfg[F_TS + c]
-            if w0 > eps or w0 < -eps:
-                s0 = 1.0 if w0 > 0.0 else -1.0
-                w1c = w1 - g * Tc * s0
-                if w1c * s0 >= 0.0:
-                    tau = -Tc * s0
-                else:
-                    tau = -w1 / g
-                    if tau > Ts:
-                        tau = Ts
-                    elif tau < -Ts:
-                        tau = -Ts
-            else:
-                tau = -w1 / g
-                if tau > Ts or tau < -Ts:
-                    tau = -Tc if w1 > 0.0 else Tc
+                u1[j] = u_ext[k, j]
             for i in range(nx):
-                xn[i] += Gm[i, u_f] * tau
-            u[u_f] = tau
-        for i in range(nx):
-            x[i] = xn[i]
+                xp[i] = xa[i]
+            m1 = select_mode(xp, u1, C, D, cfg, idx)
+        if m1 != m:
+            alpha = _switch_fraction(x, m, xa, m1, u, u1, C, D, cfg, idx)
+            # the second mode's step from the start state, placed on the rail it enters
+            for i in range(nx):
+                xp[i] = x[i]
+            for c in range(n_sa):
+                b = 1 << (n_cl + c)
+                if (m1 & b) and not (m & b):
+                    i5 = idx[I_V5 + c]
+                    xp[i5] = cfg[SA_LIM + c] if xa[i5] > 0.0 else -cfg[SA_LIM + c]
+            _linear_friction_step(m1, xp, u1, Phi, Gam, cfg, idx, xb)
+            for i in range(nx):
+                x[i] = alpha * xa[i] + (1.0 - alpha) * xb[i]
+            for j in range(nu):
+                u[j] = alpha * u[j] + (1.0 - alpha) * u1[j]
+            m = m1 if alpha < 0.5 else m
+        else:
+            for i in range(nx):
+                x[i] = xa[i]
         for c in range(n_sa):
             # the op-amp output cannot pass its rail within a step either
             i5 = idx[I_V5 + c]
@@ -215,10 +332,8 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
                 x[i5] = -lim5
         mode_out[k] = m
         if out_every > 0 and (k + 1) % out_every == 0:
-            Cm = C[m]
-            Dm = D[m]
-            for r in range(Cm.shape[0]):
-                y_out[rows, r] = _row(Cm, Dm, r, x, u)
+            for r in range(C.shape[1]):
+                y_out[rows, r] = _row(C, D, m, r, x, u)
             for i in range(nx):
                 x_out[rows, i] = x[i]
             rows += 1

@@ -73,6 +73,6 @@ def test_comparison_table_batch():
     ts = {c: tab.value('position step settling time (2 % band)', c) for c in tab.columns}
     assert ts['LQG'] < 10 and ts['LQG + integral'] < 10 and ts['classical'] > 30
     ipk = {c: tab.value('peak motor current (step)', c) for c in tab.columns}
-    assert max(ipk.values()) <= 80.5                              # the simulator's current limit
+    assert max(ipk.values()) <= 81.0   # the 80 A limit clamps the current command; the MCC loop overshoots it by < 1 %
     wind = {c: abs(tab.value('steady error under constant disturbance torque', c)) for c in tab.columns}
     assert wind['LQG + integral'] < 10.0 < wind['LQG']            # within one 17-bit encoder count

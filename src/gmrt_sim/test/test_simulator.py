@@ -175,3 +175,22 @@ def test_counter_torque_bias_removes_the_lost_motion(pair_params):
             assert np.mean(ia - ib) == pytest.approx(2 * bias, rel=0.1)
     assert shares[0.0] > 0.2        # without bias both pinions float through every reversal
     assert shares[5.0] == 0.0       # with 5 A per motor one of them always holds the bull gear
+
+
+def test_response_is_continuous_in_the_parameters_across_a_rail(azimuth):
+    """A run that enters and leaves the amplifier rail moves smoothly with R_m.
+
+    The switching instant is located inside the step (kernel blend), so there are
+    no whole-step jumps: the second differences of the response along a fine
+    R_m scan stay small next to its first differences.
+    """
+    vals = []
+    for f in np.linspace(1.40, 1.42, 11):
+        q = replace(azimuth, {'motor.R_m': azimuth.motor.R_m * f})
+        r = Simulator(q).run(Scenario(duration=1.2, test_input=VelocityStep(3.0, t0=0.1), controller='none',
+                                      record_every=0.001))
+        assert r.signal('E_a').max() == pytest.approx(azimuth.current_loop.E_max)   # on the rail
+        vals.append(r.signal('omega_m')[1000])
+    d = np.diff(vals)
+    assert np.all(np.sign(d) == np.sign(d[0]))                # monotonic
+    assert np.abs(np.diff(d)).max() < 2.0 * np.abs(d).mean()  # no jumps of many steps' size
