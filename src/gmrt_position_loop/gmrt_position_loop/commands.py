@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-__all__ = ['SIDEREAL_RATE', 'Hold', 'Step', 'Ramp', 'VelocityStep', 'LogSweep', 'Sine', 'Prbs',
-           'Zero', 'from_spec']
+__all__ = ['SIDEREAL_RATE', 'Hold', 'Step', 'Ramp', 'VelocityStep', 'RampStep', 'LogSweep', 'Sine', 'Prbs',
+           'Sum', 'Zero', 'from_spec']
 
 #: 15 arcsec/s, the seed's tracking rate (LQTR programs), in rad/s
 SIDEREAL_RATE = 15.0 / 3600.0 * math.pi / 180.0
@@ -70,6 +70,36 @@ class VelocityStep:
 
     def __call__(self, t):
         return self.amplitude * (np.asarray(t, dtype=float) >= self.t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class RampStep:
+    """A step of `amplitude` (V) reached along a straight ramp of `rise` (s) from `t0` (s)."""
+
+    amplitude: float
+    rise: float
+    t0: float = 0.0
+
+    def __post_init__(self):
+        if not self.rise > 0:
+            raise ValueError(f'ramp_step: rise must be > 0 s, got {self.rise}')
+
+    def __call__(self, t):
+        x = (np.asarray(t, dtype=float) - self.t0) / self.rise
+        return self.amplitude * np.clip(x, 0.0, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sum:
+    """Sum of signals: a composite test (e.g. steps, a sweep and a slow sine in one run)."""
+
+    parts: tuple
+
+    def __call__(self, t):
+        out = 0.0
+        for p in self.parts:
+            out = out + p(t)
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,15 +183,27 @@ class Prbs:
 
 
 _KINDS = {'zero': Zero, 'hold': Hold, 'step': Step, 'ramp': Ramp, 'velocity_step': VelocityStep,
-          'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs}
+          'ramp_step': RampStep, 'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs}
 
 
 def from_spec(spec: dict | None):
-    """Build a source from a mapping like ``{'kind': 'log_sweep', 'amplitude': 1.0, ...}``."""
+    """Build a source from a mapping like ``{'kind': 'log_sweep', 'amplitude': 1.0, ...}``.
+
+    ``{'kind': 'sum', 'parts': [spec, ...]}`` adds sources (a composite test).
+    """
     if spec is None:
         return Zero()
+    if not isinstance(spec, dict):
+        raise ValueError(f'a command spec must be a mapping, got {type(spec).__name__}')
     spec = dict(spec)
     kind = spec.pop('kind', None)
+    if kind == 'sum':
+        parts = spec.pop('parts', None)
+        if spec:
+            raise ValueError(f"command 'sum': unknown field(s) {', '.join(sorted(spec))}; allowed: parts")
+        if not isinstance(parts, (list, tuple)) or not parts:
+            raise ValueError("command 'sum' needs a non-empty list 'parts'")
+        return Sum(tuple(from_spec(p) for p in parts))
     if kind not in _KINDS:
         raise ValueError(f"command kind {kind!r} is not one of {', '.join(_KINDS)}")
     cls = _KINDS[kind]
@@ -172,7 +214,7 @@ def from_spec(spec: dict | None):
                          f"allowed: {', '.join(sorted(names))}")
     try:
         obj = cls(**spec)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ValueError(f'command {kind!r}: {exc}') from None
     for f in dataclasses.fields(cls):
         v = getattr(obj, f.name)

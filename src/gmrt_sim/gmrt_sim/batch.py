@@ -86,10 +86,11 @@ class Result:
 class Simulator:
     """Batch simulator of one axis for a parameter set."""
 
-    def __init__(self, p: AxisParams, h: float | None = None):
+    def __init__(self, p: AxisParams, h: float | None = None, model: AnalogModel | None = None):
+        """`model`: an already built AnalogModel of effective(p) (callers that cache models, e.g. the doctor)."""
         self.params = p
         self.p = effective(p)
-        self.model = AnalogModel.build(self.p, h)
+        self.model = AnalogModel.build(self.p, h) if model is None else model
         self.h = self.model.h
         self.cfg = self._config()
         m = self.model

@@ -16,7 +16,6 @@ that is what makes thousands of fits affordable.
 from __future__ import annotations
 
 import collections
-import copy
 import dataclasses
 import math
 
@@ -153,7 +152,6 @@ class SimCache:
         self._models: collections.OrderedDict = collections.OrderedDict()
         self._sims: collections.OrderedDict = collections.OrderedDict()
         self._family: _Family | None = None
-        self._template: Simulator | None = None
         self.builds = 0
         self.fast_builds = 0
         self.runs = 0
@@ -173,24 +171,18 @@ class SimCache:
             if model is None:
                 sim = Simulator(p)
                 self.builds += 1
-                if self._template is None:
-                    self._template = sim
-                    if self.fast:
-                        self._family = _Family(sim.model)
+                if self.fast and self._family is None:
+                    self._family = _Family(sim.model)
             else:
-                sim = copy.copy(self._template)
-                sim.params, sim.p, sim.model = p, pe, model
-                sim.cfg = sim._config()
+                sim = Simulator(p, model=model)
                 self.fast_builds += 1
             self._models[key] = sim
             if len(self._models) > self.maxsize:
                 self._models.popitem(last=False)
         else:
             self._models.move_to_end(key)
-            # same analog model, other kernel settings: re-derive only what depends on them
-            sim = copy.copy(base)
-            sim.params, sim.p = p, pe
-            sim.cfg = sim._config()
+            # same analog model, other kernel settings (friction, limits, backlash, quantization)
+            sim = Simulator(p, model=base.model)
         self._sims[p] = sim
         if len(self._sims) > 4 * self.maxsize:
             self._sims.popitem(last=False)

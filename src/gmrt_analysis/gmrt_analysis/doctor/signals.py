@@ -2,10 +2,8 @@
 to), from recorded samples, and the bench's tests.
 
 A spec is a mapping in the format of :func:`gmrt_position_loop.commands.from_spec`
-(``{'kind': 'log_sweep', 'amplitude': 0.5, ...}``), extended here with
-``{'kind': 'sum', 'parts': [spec, ...]}`` for composite tests and
-``{'kind': 'ramp_step', 'amplitude': V, 'rise': s, 't0': s}`` (a step reached
-along a ramp).
+(``{'kind': 'log_sweep', 'amplitude': 0.5, ...}``, ``{'kind': 'sum', 'parts':
+[spec, ...]}`` for composite tests, ``{'kind': 'ramp_step', ...}``).
 """
 from __future__ import annotations
 
@@ -21,50 +19,11 @@ __all__ = ['input_from_spec', 'Sum', 'RampStep', 'SampledInput', 'TickReference'
            'DEFAULT_TEST']
 
 
-@dataclasses.dataclass(frozen=True)
-class Sum:
-    """Sum of test signals (a composite test)."""
-
-    parts: tuple
-
-    def __call__(self, t):
-        out = 0.0
-        for p in self.parts:
-            out = out + p(t)
-        return out
-
-
-@dataclasses.dataclass(frozen=True)
-class RampStep:
-    """A step of `amplitude` (V) reached along a straight ramp of `rise` (s) from `t0` (s)."""
-
-    amplitude: float
-    rise: float
-    t0: float = 0.0
-
-    def __call__(self, t):
-        x = (np.asarray(t, dtype=float) - self.t0) / self.rise
-        return self.amplitude * np.clip(x, 0.0, 1.0)
+Sum, RampStep = commands.Sum, commands.RampStep
 
 
 def input_from_spec(spec):
-    """A callable test signal / reference from a spec (see the module doc)."""
-    if not isinstance(spec, dict):
-        raise ValueError(f'signal spec must be a mapping, got {type(spec).__name__}')
-    if spec.get('kind') == 'ramp_step':
-        body = {k: v for k, v in spec.items() if k != 'kind'}
-        try:
-            f = RampStep(**body)
-        except TypeError as exc:
-            raise ValueError(f"signal spec 'ramp_step': {exc}") from None
-        if not (f.rise > 0 and all(math.isfinite(x) for x in (f.amplitude, f.rise, f.t0))):
-            raise ValueError("signal spec 'ramp_step': rise must be > 0 and every field finite")
-        return f
-    if spec.get('kind') == 'sum':
-        parts = spec.get('parts')
-        if not isinstance(parts, (list, tuple)) or not parts:
-            raise ValueError("signal spec of kind 'sum' needs a non-empty list 'parts'")
-        return Sum(tuple(input_from_spec(p) for p in parts))
+    """A callable test signal / reference from a spec (gmrt_position_loop.commands.from_spec)."""
     return commands.from_spec(spec)
 
 
@@ -139,8 +98,7 @@ TESTS = {
     'composite': ('velocity', 60.0, {'kind': 'sum', 'parts': [
         # large signal: +-3.5 V (700 rpm) reached along 0.25 s / 0.5 s ramps: the
         # current peaks at 76 A (just under the 80 A limit) with the amplifier below
-        # its 150 V rail (a sharp step would put it on the rail, where the kernel's
-        # rail logic makes the response jump between two branches: docs/doctor.md)
+        # its 150 V rail
         {'kind': 'ramp_step', 'amplitude': 3.5, 'rise': 0.25, 't0': 1.0},
         {'kind': 'ramp_step', 'amplitude': -7.0, 'rise': 0.5, 't0': 4.0},
         {'kind': 'ramp_step', 'amplitude': 3.5, 'rise': 0.25, 't0': 7.0},
