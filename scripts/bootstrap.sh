@@ -8,7 +8,8 @@ ROOT=$PWD
 VENV=$ROOT/.venv
 PY=${PYTHON:-python3.11}
 
-req_hash=$(cat requirements/*.txt scripts/bootstrap.sh | sha256sum | cut -c1-16)
+# the venv is rebuilt only when the requirements (or the interpreter) change
+req_hash=$( (cat requirements/*.txt; "$PY" --version) | sha256sum | cut -c1-16)
 if [ ! -f "$VENV/.stamp-$req_hash" ]; then
     echo "[bootstrap] creating $VENV (requirements changed or first run)"
     rm -rf "$VENV"

@@ -12,7 +12,7 @@ from gmrt_analysis.freqresp import Margins, crossover_margins, first_crossing, r
 from gmrt_plant.mechanics import mechanics_block, motor_only_block
 from gmrt_plant.motor import armature_block
 from gmrt_sim.analog import analog_system
-from gmrt_sim.effects import effective
+from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.current_loop import dc_gain, pi_impedance
 
 __all__ = ['LoopResponse', 'current_loop', 'velocity_loop', 'armature_admittance']

@@ -107,7 +107,7 @@ def replay(bag_path: str | Path, against: str | None = None) -> tuple[dict, dict
     """(recorded, re-simulated, rows, scenario) of a bag."""
     from gmrt_bringup.bag import bag_custom_data, read_bag
     from gmrt_common.params import load_params, params_from_flat
-    from gmrt_sim.effects import effective
+    from gmrt_velocity_loop.bandwidth import effective
     from gmrt_sim.graph_runner import GraphRunner, graph_rates
     from gmrt_sim.graph_scenario import scenario_from_dict
     custom = bag_custom_data(bag_path)

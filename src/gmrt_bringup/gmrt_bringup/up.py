@@ -60,7 +60,7 @@ def node_specs(sc, record: bool = False) -> list[NodeSpec]:
     """The processes of a scenario and their parameters (axis set + node parameters)."""
     from gmrt_plant.wind import WindCore
     from gmrt_common.graph import seconds
-    from gmrt_sim.effects import effective
+    from gmrt_velocity_loop.bandwidth import effective
     from gmrt_sim.graph_runner import controllers_of, graph_rates, initial_conditions
     p = effective(sc.params)
     rates = graph_rates(p, sc)

@@ -180,7 +180,13 @@ def test_ctrl_c_stops_cleanly(tmp_path):
 def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
     up = Up(SCEN / 'log_sweep.yaml', '--record', tmp_path / 'bag', '--run-dir', tmp_path / 'run')
     assert up.wait_for('nodes up')
-    time.sleep(6.0)
+    # kill once the recorder has written more than its first chunk (a loaded machine is slower)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 60:
+        files = list((tmp_path / 'bag.partial').glob('*.mcap'))
+        if files and files[0].stat().st_size > 4 << 20:
+            break
+        time.sleep(0.5)
     up.p.kill()
     up.finish()
     pids = yaml.safe_load((tmp_path / 'run' / 'pids.yaml').read_text())

@@ -29,7 +29,6 @@ from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNod
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import DriveCurrent, Measurement, PlantState, Status, WindTorque
 from gmrt_plant.plant_core import PlantLogic
-from gmrt_sim.effects import effective
 
 __all__ = ['PlantNode', 'main']
 
@@ -38,7 +37,7 @@ class PlantNode(GraphNode):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
         self.rates, _ = graph_rates_param(self)
-        self.p = effective(self.axis)
+        self.p = self.axis   # the current-loop effects do not concern this node
         limit = self.node_param('current_limit', 80.0, 'hardware limit of the applied armature current', 'A',
                                 0.1, 1e4)
         self.wind_input = self.node_param('use_wind', True, 'wait for / use wind/torque samples')

@@ -11,7 +11,7 @@ from gmrt_common.params import load_params, replace
 from gmrt_plant.plant_core import (INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_HIGH, INTERLOCK_INPUT_FAULT,
                                    INTERLOCK_OVERSPEED, PlantCore, PlantLogic, rest_state)
 from gmrt_plant.wind import WindCore, davenport_psd
-from gmrt_sim.effects import effective
+from gmrt_velocity_loop.bandwidth import effective
 
 ROOT = Path(__file__).resolve().parents[3]
 AZ = ROOT / 'config' / 'azimuth.yaml'

@@ -27,7 +27,6 @@ from gmrt_common.graph import InputGuard
 from gmrt_common.ros_node import (LOCKSTEP_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
                                   stamp, stamp_ns)
 from gmrt_msgs.msg import AppliedDemand, Demand, DriveState, Measurement, Reference, Status
-from gmrt_sim.effects import effective
 
 __all__ = ['ControllerNode', 'main']
 
@@ -36,7 +35,7 @@ class ControllerNode(GraphNode):
     def __init__(self, name: str, factory, needs_drive_state: bool = False, **kwargs):
         super().__init__(name, **kwargs)
         self.rates, _ = graph_rates_param(self)
-        self.p = effective(self.axis)
+        self.p = self.axis   # the current-loop effects do not concern this node
         self.period = controller_period(self.p, name)
         self.cmd0 = self.node_param('initial_command', 0.0, 'steady demand of the initial state (tracking start)',
                                     'V', -100.0, 100.0)

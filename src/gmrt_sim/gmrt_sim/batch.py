@@ -23,7 +23,8 @@ from gmrt_position_loop.commands import Hold, Zero
 from gmrt_position_loop.position_loop import PositionLoop
 from gmrt_position_loop.quantizers import encoder
 from gmrt_sim.analog import AnalogModel
-from gmrt_sim.effects import effective, v_cmd_limit
+from gmrt_velocity_loop.bandwidth import effective
+from gmrt_velocity_loop.current_loop import v_cmd_limit
 from gmrt_common.kernel import Config, advance
 from gmrt_velocity_loop.current_loop import v5_limit
 

@@ -35,7 +35,7 @@ from gmrt_plant.mechanics import STATES as MECH_STATES
 from gmrt_plant.plant_core import PlantLogic, rest_state
 from gmrt_plant.wind import WindCore
 from gmrt_position_loop.commands import from_spec
-from gmrt_sim.effects import effective
+from gmrt_velocity_loop.bandwidth import effective
 from gmrt_sim.graph_scenario import GraphScenario
 from gmrt_velocity_loop.drive_core import STATES as DRIVE_STATES
 from gmrt_velocity_loop.drive_core import DriveLogic

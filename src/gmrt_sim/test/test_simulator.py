@@ -126,7 +126,7 @@ def test_step_runs_are_deterministic(azimuth):
 
 
 def test_current_loop_bandwidth_effect(azimuth):
-    from gmrt_sim.effects import current_loop_bandwidth, effective
+    from gmrt_velocity_loop.bandwidth import current_loop_bandwidth, effective
     q = replace(azimuth, {'effects.current_loop_bandwidth.enabled': True,
                           'effects.current_loop_bandwidth.bandwidth_hz': 10.0})
     assert current_loop_bandwidth(effective(q)) == pytest.approx(10.0, rel=1e-3)

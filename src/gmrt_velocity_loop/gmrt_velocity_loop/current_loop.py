@@ -22,7 +22,7 @@ import numpy as np
 
 from gmrt_common.axis_params import CurrentLoopParams
 
-__all__ = ['mcc_block', 'pi_impedance', 'dc_gain', 'v5_limit']
+__all__ = ['mcc_block', 'pi_impedance', 'dc_gain', 'v5_limit', 'v_cmd_limit']
 
 
 def mcc_block(cl: CurrentLoopParams, saturated: bool = False, name: str = 'mcc') -> ct.StateSpace:
@@ -57,3 +57,13 @@ def dc_gain(cl: CurrentLoopParams) -> float:
 def v5_limit(cl: CurrentLoopParams) -> float:
     """PI output (V) at which the amplifier reaches E_max."""
     return cl.E_max / (cl.K_amp * cl.forward_gain)
+
+
+def v_cmd_limit(p) -> float:
+    """Clamp of the current command (V) for AxisParams `p`: the card's op-amp rail, or the
+    current limit (effects.current_saturation) if lower."""
+    lim = p.velocity_loop.V_cmd_max
+    cs = p.effects.current_saturation
+    if cs.enabled:
+        lim = min(lim, cs.I_max / dc_gain(p.current_loop))
+    return lim

@@ -31,7 +31,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.discrete import discretize
 from gmrt_common.kernel import Config, advance
 from gmrt_plant.motor import armature_block
-from gmrt_sim.effects import v_cmd_limit  # the one rule (module-level import: no cycle)
+from gmrt_velocity_loop.current_loop import v_cmd_limit  # the one rule (module-level import: no cycle)
 from gmrt_velocity_loop.current_loop import mcc_block, v5_limit
 from gmrt_velocity_loop.velocity_loop import ct_card_block
 

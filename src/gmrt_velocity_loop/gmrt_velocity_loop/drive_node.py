@@ -34,7 +34,7 @@ from gmrt_common.graph import TOPICS, demand_topic
 from gmrt_common.ros_node import (LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param, run_node,
                                   spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import AppliedDemand, Demand, DriveCurrent, DriveState, Measurement, Status, TestInput
-from gmrt_sim.effects import effective
+from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.drive_core import DriveLogic
 
 __all__ = ['DriveNode', 'main']

@@ -8,7 +8,7 @@ import pytest
 
 from gmrt_common.graph import Rates, controller_period, to_ns
 from gmrt_common.params import load_params
-from gmrt_sim.effects import effective
+from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.drive_core import DriveLogic
 
 ROOT = Path(__file__).resolve().parents[3]

@@ -44,7 +44,7 @@ def _sequence(n: int, rng: np.random.Generator) -> list[str]:
 def param_error(truth, hyp: dict, p_nominal) -> float:
     """Relative error of the fitted magnitude against the truth's (see docs/doctor.md)."""
     from gmrt_common.params import replace
-    from gmrt_sim.effects import effective
+    from gmrt_velocity_loop.bandwidth import effective
     prm = hyp['params']
     e = truth.effect
     if e == 'coulomb_friction':

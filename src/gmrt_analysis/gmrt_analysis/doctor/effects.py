@@ -26,7 +26,8 @@ import numpy as np
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import replace
 from gmrt_position_loop.quantizers import encoder_lsb
-from gmrt_sim.effects import current_loop_bandwidth, v_cmd_limit
+from gmrt_velocity_loop.bandwidth import current_loop_bandwidth
+from gmrt_velocity_loop.current_loop import v_cmd_limit
 from gmrt_velocity_loop.current_loop import dc_gain
 
 from .recording import Recording

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import signal as sps
 
 from gmrt_position_loop.quantizers import encoder_lsb
-from gmrt_sim.effects import v_cmd_limit
+from gmrt_velocity_loop.current_loop import v_cmd_limit
 from gmrt_velocity_loop.current_loop import dc_gain
 
 from .objective import Objective

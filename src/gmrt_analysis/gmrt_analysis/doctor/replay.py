@@ -27,7 +27,8 @@ from gmrt_position_loop.quantizers import encoder_lsb
 from gmrt_common.discrete import discretize
 from gmrt_sim.analog import AnalogModel
 from gmrt_sim.batch import Scenario, Simulator
-from gmrt_sim.effects import effective, v_cmd_limit
+from gmrt_velocity_loop.bandwidth import effective
+from gmrt_velocity_loop.current_loop import v_cmd_limit
 
 from .recording import ANALOG, Recording
 from .signals import SampledInput, TickReference, input_from_spec
