@@ -40,8 +40,9 @@ class Scenario:
     reference: position reference theta_ref(t) (rad) for the controller.
     test_input: signal (V) at the velocity-loop test input, added after the DAC.
     wind: wind torque tau_w(t) (N m) on the controlled inertia.
-    controller: 'position_loop', 'none' (DAC output held at 0: velocity-loop tests),
-        or an object with ``step(t, theta_ref, meas) -> volts`` (e.g. an LQG controller).
+    controller: 'position_loop', 'lqg' (at lqg.rate), 'none' (DAC output held at 0: velocity-loop
+        tests), or an object with ``step(t, theta_ref, meas) -> volts`` and optionally a period
+        ``T`` (s; default position_loop.T).
     initial: 'rest' (everything zero, dish at theta0) or 'tracking' (steady state of a
         ramp of reference.rate, the position loop in equilibrium).
     record_every: period (s) of the recorded analog outputs (a multiple of h).
@@ -122,12 +123,14 @@ class Simulator:
 
     @property
     def T(self) -> float:
+        """The classical position loop's period (s)."""
         return self.p.position_loop.T
 
-    def steps_per_tick(self) -> int:
-        n = self.T / self.h
+    def steps_per_tick(self, T: float | None = None) -> int:
+        T = self.T if T is None else T
+        n = T / self.h
         if abs(n - round(n)) > 1e-6:
-            raise ValueError(f'position_loop.T ({self.T}) must be a whole multiple of sim.h ({self.h})')
+            raise ValueError(f'the controller period ({T} s) must be a whole multiple of sim.h ({self.h} s)')
         return int(round(n))
 
     def tracking_state(self, rate: float, theta0: float, tau_w: float = 0.0) -> tuple[np.ndarray, float]:
@@ -180,12 +183,14 @@ class Simulator:
     def run(self, sc: Scenario, progress: ProgressFn | None = None) -> Result:
         p, m = self.p, self.model
         h = self.h
-        nt = self.steps_per_tick()
-        n_ticks = int(math.ceil(sc.duration / self.T - 1e-9))
+        ctrl = self._controller(sc.controller)
+        T = float(getattr(ctrl, 'T', self.T))        # a controller may run at its own rate (LQG: lqg.rate)
+        nt = self.steps_per_tick(T)
+        n_ticks = int(math.ceil(sc.duration / T - 1e-9))
         n_steps = n_ticks * nt
         rec = max(1, int(round(sc.record_every / h)))
         if nt % rec:
-            raise ValueError(f'record_every ({sc.record_every} s) must divide position_loop.T ({self.T} s)')
+            raise ValueError(f'record_every ({sc.record_every} s) must divide the controller period ({T} s)')
         rows_per_tick = nt // rec
 
         t_fine = np.arange(1, n_steps + 1) * h          # time at the END of each step
@@ -199,7 +204,6 @@ class Simulator:
         d_steps = int(round(dl.seconds / h)) if dl.enabled else 0
         demand_hist = np.zeros(n_steps + 1)
 
-        ctrl = self._controller(sc.controller)
         x = np.zeros(m.A.shape[1])
         i_theta = m.state_index('theta_c' if p.sim.load == 'antenna' else 'theta_m')
         if sc.initial == 'tracking':
@@ -218,7 +222,7 @@ class Simulator:
         n_out = len(m.outputs)
         outputs = np.zeros((n_ticks * rows_per_tick, n_out))
         states = np.zeros((n_ticks * rows_per_tick, x.size))
-        t_tick = np.arange(n_ticks) * self.T
+        t_tick = np.arange(n_ticks) * T
         theta_ref = np.asarray(sc.reference(t_tick), dtype=float) * np.ones(n_ticks)
         enc = np.zeros(n_ticks)
         dem = np.zeros(n_ticks)
@@ -269,8 +273,12 @@ class Simulator:
             return None
         if spec == 'position_loop':
             return PositionLoop(self.p)
+        if spec == 'lqg':
+            from gmrt_lqg.controller import LqgController
+            return LqgController(self.p)
         if isinstance(spec, str):
-            raise ValueError(f"Scenario.controller must be 'position_loop', 'none' or a controller object, got {spec!r}")
+            raise ValueError(f"Scenario.controller must be 'position_loop', 'lqg', 'none' or a controller object, "
+                             f"got {spec!r}")
         return spec
 
     def _meas(self, x: np.ndarray, enc: float, q) -> dict:

@@ -194,3 +194,11 @@ def test_response_is_continuous_in_the_parameters_across_a_rail(azimuth):
     d = np.diff(vals)
     assert np.all(np.sign(d) == np.sign(d[0]))                # monotonic
     assert np.abs(np.diff(d)).max() < 2.0 * np.abs(d).mean()  # no jumps of many steps' size
+
+
+def test_lqg_runs_at_its_own_rate(azimuth):
+    """controller='lqg' ticks at lqg.rate (20 Hz), not at the position loop's 10 Hz."""
+    r = Simulator(azimuth).run(Scenario(duration=10.0, reference=Step(math.radians(0.1), t0=1.0),
+                                        controller='lqg', record_every=0.01))
+    assert np.diff(r.t_tick)[0] == pytest.approx(1.0 / azimuth.lqg.rate)
+    assert np.degrees(r.signal('theta_c')[-1]) == pytest.approx(0.1, abs=0.005)
