@@ -14,7 +14,7 @@ run: build
 	@source setup.bash && gmrt run --out $(OUT)
 
 test: build
-	@source setup.bash && python -m pytest -q test src
+	@source setup.bash && python -m pytest -q
 
 bench: build
 	@source setup.bash && gmrt bench sim && gmrt bench graph

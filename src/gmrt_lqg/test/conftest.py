@@ -1,23 +1,5 @@
-"""Shared fixtures: the repository's config directory and the parameter sets."""
-import os
-from pathlib import Path
-
+"""gmrt_lqg fixtures: the seed's program parameter sets (config_dir and azimuth come from the root conftest)."""
 import pytest
-
-ROOT = Path(__file__).resolve().parents[3]
-os.environ.setdefault('GMRT_ROOT', str(ROOT))
-os.environ.setdefault('MPLBACKEND', 'Agg')
-
-
-@pytest.fixture(scope='session')
-def config_dir() -> Path:
-    return ROOT / 'config'
-
-
-@pytest.fixture(scope='session')
-def azimuth(config_dir):
-    from gmrt_common.params import load_params
-    return load_params(config_dir / 'azimuth.yaml')
 
 
 @pytest.fixture(scope='session')
