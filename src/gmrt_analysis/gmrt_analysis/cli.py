@@ -19,6 +19,7 @@ COMMANDS = {
     'design': ('gmrt_lqg.cli:main', 'design LQR / LQ tracker / estimator / LQG / LQI and print gains'),
     'compare-controllers': ('gmrt_lqg.compare:main', 'classical loop vs LQG vs LQG with integral action'),
     'up': ('gmrt_bringup.up:main', 'start a scenario as a graph of node processes (a launch file)'),
+    'rates': ('gmrt_bringup.rates:main', "each topic's rate in sim time, as an outside subscriber sees it"),
     'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
     'doctor': ('gmrt_analysis.doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),

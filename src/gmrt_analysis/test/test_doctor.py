@@ -298,7 +298,7 @@ def test_bag_with_time_running_backwards(tmp_path):
             if conn.topic not in conns:
                 conns[conn.topic] = w.add_connection(conn.topic, conn.msgtype, typestore=ts)
             msg = r.deserialize(raw, conn.msgtype)
-            if conn.topic == 'plant/measurement' and k == 400:
+            if conn.topic.lstrip('/') == 'plant/measurement' and k == 400:
                 msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 5_000_000    # back to t = 0.005 s
             w.write(conns[conn.topic], t_ns, ts.serialize_cdr(msg, conn.msgtype))
     w.close()

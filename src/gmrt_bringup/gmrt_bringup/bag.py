@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
-           'header_stamp_ns', 'MSG_TYPES']
+           'header_stamp_ns', 'MSG_TYPES', 'qualified']
 
 #: ROS message type (rosbags name) per graph topic
 MSG_TYPES = {
@@ -102,6 +102,11 @@ def header_stamp_ns(raw: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
+def qualified(topic: str) -> str:
+    """The fully qualified name of a graph topic ('plant/measurement' -> '/plant/measurement')."""
+    return topic if topic.startswith('/') else '/' + topic
+
+
 class BagWriter:
     """A rosbags writer that finishes under its final name only when closed."""
 
@@ -124,7 +129,8 @@ class BagWriter:
         self.closed = False
 
     def add_topic(self, topic: str, msgtype: str) -> None:
-        self.conns[topic] = self.writer.add_connection(topic, msgtype, typestore=typestore())
+        """Add `topic` (stored fully qualified, '/plant/measurement', as rosbag2 stores it)."""
+        self.conns[topic] = self.writer.add_connection(qualified(topic), msgtype, typestore=typestore())
         self.counts[topic] = 0
 
     def write(self, topic: str, raw: bytes, t_ns: int | None = None) -> None:

@@ -36,8 +36,7 @@ def graph_run(duration: float, realtime: bool = False, record: str | None = None
     from gmrt_bringup.up import GraphLaunch
     from gmrt_sim.graph_scenario import load_scenario
     sc = load_scenario(SCENARIO).with_(duration=float(duration))
-    if realtime:
-        sc = sc.with_graph(mode='realtime')
+    sc = sc.with_graph(mode='realtime') if realtime else sc.with_graph(pace=0.0)   # lockstep: unpaced
     if exchange_rate:
         sc = sc.with_graph(exchange_rate=float(exchange_rate))
     buf = io.StringIO()

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
+from gmrt_common import yamlio
 
 __all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay']
 
@@ -113,12 +113,12 @@ def replay(bag_path: str | Path, against: str | None = None) -> tuple[dict, dict
     custom = bag_custom_data(bag_path)
     if 'scenario' not in custom or 'params' not in custom:
         raise ValueError(f'{bag_path}: no scenario / params in the custom data: not a gmrt up bag')
-    sdict = yaml.safe_load(custom['scenario'])
-    params = load_params(against) if against else params_from_flat(yaml.safe_load(custom['params']),
+    sdict = yamlio.safe_load(custom['scenario'])
+    params = load_params(against) if against else params_from_flat(yamlio.safe_load(custom['params']),
                                                                     source=f'{bag_path} custom data')
     sdict = dict(sdict)
     sdict['overrides'] = {} if not against else sdict.get('overrides', {})
-    status = yaml.safe_load(custom.get('status', '{}')) or {}
+    status = yamlio.safe_load(custom.get('status', '{}')) or {}
     sim_time = status.get('sim_time')
     if sim_time and sim_time < sdict['duration']:
         sdict['duration'] = float(sim_time)    # the recording was interrupted: replay what it has

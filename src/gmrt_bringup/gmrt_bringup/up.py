@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import functools
+import math
 import os
 import signal
 import subprocess
@@ -52,6 +54,9 @@ def _nest(flat: dict) -> dict:
     return root
 
 
+#: lockstep: the nodes run this much nicer than the shell, so that a graph running as fast as it can
+#: leaves CPU to the recorder, to outside subscribers (which would otherwise drop messages) and to the user
+LOCKSTEP_NICE = 5
 #: lockstep with a recorder: the plant waits while the recorder is more than this far behind (s of sim time)
 RECORDER_LAG = 0.1
 
@@ -80,7 +85,7 @@ def node_specs(sc, record: bool = False) -> list[NodeSpec]:
         specs.append(NodeSpec('plant', 'gmrt_plant', 'plant', {
             'current_limit': float(g.current_limit), 'use_wind': sc.wind is not None,
             'initial_state': [float(v) for v in init['plant']], 'theta0': float(sc.theta0),
-            'duration': float(sc.duration), 'autostart': False,
+            'duration': float(sc.duration), 'autostart': False, 'pace': float(g.pace),
             'recorder_lag': RECORDER_LAG if record and g.mode == 'lockstep' else 0.0}))
     if sc.has('drive'):
         dp = {'controller': sc.controller, 'tacho_mode': g.tacho_mode,
@@ -160,8 +165,14 @@ def executable(package: str, exe: str) -> str:
     return str(path)
 
 
-def _child_setup() -> None:
-    """In the child: die with the runner (SIGTERM when it goes, even on SIGKILL)."""
+def _child_setup(niceness: int = 0) -> None:
+    """In the child: die with the runner (SIGTERM when it goes, even on SIGKILL); lower its priority by
+    `niceness`."""
+    if niceness:
+        try:
+            os.nice(niceness)
+        except OSError:
+            pass
     try:
         libc = ctypes.CDLL('libc.so.6', use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -188,6 +199,7 @@ class GraphLaunch:
         self.sim_ns = 0
         self._progress: dict = {}
         self.last_msg_wall = time.monotonic()
+        self.t_end_wall = None
         self.statuses: dict[str, object] = {}
         self.summary: dict = {}
 
@@ -200,9 +212,11 @@ class GraphLaunch:
             pf = self.run_dir / f'{s.name}.params.yaml'
             write_params_file(s, pf)
             cmd = [executable(s.package, s.executable), '--ros-args', '--params-file', str(pf)]
+            nice = LOCKSTEP_NICE if self.sc.graph.mode == 'lockstep' else 0
             logf = open(self.run_dir / f'{s.name}.log', 'wb')
             self.procs[s.name] = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                                  preexec_fn=_child_setup, start_new_session=True)
+                                                  preexec_fn=functools.partial(_child_setup, nice),
+                                                  start_new_session=True)
             logf.close()
             with open(self.run_dir / 'pids.yaml', 'a') as fh:
                 fh.write(f'{s.name}: {self.procs[s.name].pid}\n')
@@ -277,7 +291,11 @@ class GraphLaunch:
             if not self._wait_up(node, [s.name for s in specs]):
                 rc = 1 if self.dead() or not self.stop_requested else 0
                 return rc
-            self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}; '
+            pacing = ''
+            if sc.graph.mode == 'lockstep':
+                pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
+                          else ' as fast as it goes')
+            self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}{pacing}; '
                      f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
             if not self._start_plant(node):
                 self.log('could not start the plant (parameter service)')
@@ -293,7 +311,8 @@ class GraphLaunch:
             self._spin_stop = True
             if spin.is_alive():
                 spin.join(timeout=30.0)      # the recorder closes the bag in its own thread
-            wall = time.monotonic() - t_wall0 if t_wall0 else 0.0
+            # the run's wall time: start of the plant to the end of sim time (or the stop), not the shutdown
+            wall = ((self.t_end_wall or time.monotonic()) - t_wall0) if t_wall0 else 0.0
             self.summary.update({'sim_time': self.sim_ns / 1e9, 'wall_time': wall,
                                  'rtf': (self.sim_ns / 1e9) / wall if wall > 0 else 0.0, 'exit_codes': codes,
                                  'stop_reason': self.stop_reason})
@@ -365,7 +384,10 @@ class GraphLaunch:
     def _make_recorder(self, node, specs):
         from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, project_version
         from rosgraph_msgs.msg import Clock
-        from gmrt_common.ros_node import CLOCK_QOS, CLOCK_SUB_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
+        CLOCK_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.VOLATILE)
         from gmrt_sim.graph_runner import controllers_of
         import importlib
         sc = self.sc
@@ -391,7 +413,9 @@ class GraphLaunch:
             msg_cls = getattr(importlib.import_module(f'{pkg}.msg'), cls)
             fast = LOCKSTEP_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             status = STATUS_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
-            qos = CLOCK_SUB_QOS if topic == '/clock' else status if topic.endswith('/status') else fast
+            qos = status if topic.endswith('/status') else fast
+            if topic == '/clock':      # every tick in the bag: reliable and deep (the publisher is volatile)
+                qos = CLOCK_RECORD_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             w.add_topic(topic, mtype)
             node.create_subscription(msg_cls, topic, lambda raw, t=topic: self._record(w, t, raw), qos, raw=True)
         self.recorded_topics = topics
@@ -467,6 +491,7 @@ class GraphLaunch:
         end_ns = int(round(self.sc.duration * 1e9))
         while True:
             if self.stop_requested:
+                self.t_end_wall = time.monotonic()
                 self.log(self.stop_reason)
                 return 0
             dead = self.dead()
@@ -476,6 +501,7 @@ class GraphLaunch:
                 self.stop_reason = f'node {dead[0][0]} died'
                 return 1
             if self.sim_ns >= end_ns:
+                self.t_end_wall = time.monotonic()
                 # let the last messages (drive state at the end, statuses) arrive
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < 5.0 and time.monotonic() - self.last_msg_wall < 0.5:
@@ -492,6 +518,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='bag storage (default mcap)')
     ap.add_argument('--realtime', action='store_true', help='real-time mode: the plant paces on the wall clock')
     ap.add_argument('--duration', type=float, metavar='S', help='override the scenario duration (s of sim time)')
+    ap.add_argument('--pace', type=float, metavar='X', help='lockstep: at most X sim s per wall s (default graph.pace, '
+                    '1 = real time; 0: as fast as the graph goes; the data are the same)')
+    ap.add_argument('--fast', dest='pace', action='store_const', const=0.0, help='the same as --pace 0')
     ap.add_argument('--exchange-rate', type=float, metavar='HZ', help='override graph.exchange_rate')
     ap.add_argument('--run-dir', help='where the node params files and logs go (default: a temp dir)')
     ap.add_argument('--verbose', '-v', action='store_true')
@@ -503,6 +532,10 @@ def main(argv: list[str] | None = None) -> int:
             sc = sc.with_graph(mode='realtime')
         if args.exchange_rate:
             sc = sc.with_graph(exchange_rate=args.exchange_rate)
+        if args.pace is not None:
+            if not (math.isfinite(args.pace) and args.pace >= 0):
+                raise ScenarioError(f'--pace must be a finite number >= 0, got {args.pace:g}')
+            sc = sc.with_graph(pace=float(args.pace))
         if args.duration is not None:
             if not args.duration > 0:
                 raise ScenarioError('--duration must be positive')

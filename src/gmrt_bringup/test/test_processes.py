@@ -85,7 +85,7 @@ def check_mcap(path: Path) -> int:
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     assert n == summary.statistics.message_count > 0
     assert 'custom_data' in meta['rosbag2']['serialized_metadata']
-    assert {c.topic for c in summary.channels.values()} >= {'plant/measurement', 'drive/current', '/clock'}
+    assert {c.topic for c in summary.channels.values()} >= {'/plant/measurement', '/drive/current', '/clock'}
     return n
 
 
@@ -223,3 +223,46 @@ def test_ros2_run(tmp_path):
     assert res.returncode == 2 and "missing key 'motor.R_m'" in res.stderr
     res = subprocess.run([ROS2, 'run', 'gmrt_plant', 'nope'], capture_output=True, text=True, timeout=60)
     assert res.returncode == 1 and 'plant, wind' in res.stderr
+
+
+def test_paced_and_fast_lockstep(tmp_path):
+    """Lockstep is paced at graph.pace (default 1x real time, what an outside observer needs to keep up);
+    --fast runs as fast as it goes; the bag holds every /clock tick either way, under fully qualified names."""
+    import re
+    rtf = {}
+    for name, extra in (('paced', ['--pace', 1.5]), ('fast', ['--fast'])):
+        res = gmrt('up', SCEN / 'velocity_step.yaml', '--duration', 3.0, '--record', tmp_path / name, *extra)
+        assert res.returncode == 0, res.stderr
+        rtf[name] = float(re.search(r'real-time factor ([0-9.]+)', res.stderr).group(1))
+        bag = read_bag(tmp_path / name)
+        assert len(bag['/clock']['t']) == len(bag['plant/state']['t']) == 301   # 100 Hz over 0..3 s
+    assert 0.9 < rtf['paced'] <= 1.55, rtf     # the cap holds (start-up costs a little of a 3 s run)
+    assert rtf['fast'] > rtf['paced'], rtf
+
+
+#: the rates the README documents (Hz of sim time) for the sidereal-wind graph
+DOCUMENTED_RATES = {'/clock': 100, '/plant/measurement': 200, '/drive/current': 200, '/plant/state': 100,
+                    '/drive/state': 100, '/plant/encoder': 20, '/drive/applied_demand': 20,
+                    '/position_loop/demand': 10, '/lqg/demand': 20, '/command/reference': 20,
+                    '/command/test_input': 20, '/wind/torque': 20, '/plant/status': 1}
+
+
+def test_outside_subscriber_sees_the_documented_rates(tmp_path):
+    """`gmrt rates` (a plain rclpy subscriber in its own process, depth 10) on the default, paced graph:
+    every topic at its documented sim-time rate, nothing dropped."""
+    import json
+    up = Up(SCEN / 'sidereal_wind.yaml', '--duration', 60.0)
+    try:
+        assert up.wait_for('nodes up'), ''.join(up.lines)
+        res = gmrt('rates', '--duration', 6.0, '--depth', 10, '--json', timeout=90)
+        assert res.returncode == 0, res.stderr
+    finally:
+        up.p.send_signal(signal.SIGINT)
+        rc, log = up.finish()
+    assert rc == 0, log
+    seen = {r['topic']: r for r in json.loads(res.stdout)}
+    for topic, hz in DOCUMENTED_RATES.items():
+        assert topic in seen, (topic, sorted(seen))
+        r = seen[topic]
+        assert r['rate_hz'] == pytest.approx(hz, rel=0.02), r
+        assert r['dropped'] == 0, r

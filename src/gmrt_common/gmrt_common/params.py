@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from gmrt_common import yamlio
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.schema import ParamSpec, is_group, specs, walk_specs
 
@@ -44,7 +45,7 @@ def read_params_file(path: str | os.PathLike) -> dict[str, Any]:
     except OSError as exc:
         raise ParamError(f'{path}: cannot read parameter file ({exc.strerror})') from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yamlio.safe_load(text)
     except yaml.YAMLError as exc:
         raise ParamError(f'{path}: not valid YAML: {exc}') from None
     if not isinstance(doc, dict) or len(doc) != 1:

@@ -71,6 +71,9 @@ class PlantNode(GraphNode):
             'recorder_lag', 0.0, 'lockstep: wait while the recorder (topic recorder/progress) is more than this '
             'much sim time behind, so that it loses nothing (0: do not wait)', 's', 0.0, 60.0)
         self.recorded_ns = -1
+        self.pace = self.node_param('pace', 0.0, 'lockstep: at most this many sim seconds per wall second '
+                                    '(1: watch the run live; 0: as fast as the graph goes)', '1', 0.0, 1e6)
+        self.wall0 = None
         if self.recorder_lag > 0:
             self.hot.append(self.create_subscription(Clock, 'recorder/progress', self.on_progress, CLOCK_QOS))
         self.add_on_set_parameters_callback(self.on_params)
@@ -134,7 +137,19 @@ class PlantNode(GraphNode):
             cur = self.pending.pop(lg.k)
             lg.advance(None if cur is None else cur)
             self.cycles += 1
+            if self.pace > 0:
+                self._pace_wait(lg.k)
             self.publish_sample()
+
+    def _pace_wait(self, k: int) -> None:
+        """Lockstep with `pace`: hold sample k until its sim time / pace has passed on the wall clock
+        (a short sleep, at most one exchange period, in the plant's own callback)."""
+        now = time.monotonic()
+        if self.wall0 is None:
+            self.wall0 = now - k * self.rates.exchange * 1e-9 / self.pace
+        due = self.wall0 + k * self.rates.exchange * 1e-9 / self.pace
+        if due > now:
+            time.sleep(due - now)
 
     def publish_sample(self) -> None:
         """Publish sample k (state, encoder, clock, status; the measurement last).

@@ -13,6 +13,8 @@ step, log sine sweep (eq 2.21-2.22), single sines, PRBS; see
 from __future__ import annotations
 
 import yaml
+
+from gmrt_common import yamlio
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, reference_at, test_chunk
@@ -27,7 +29,7 @@ __all__ = ['CommandNode', 'main']
 def _spec(node: GraphNode, name: str, doc: str):
     text = node.node_param(name, '{kind: zero}', doc)
     try:
-        spec = yaml.safe_load(text) if text.strip() else None
+        spec = yamlio.safe_load(text) if text.strip() else None
         return from_spec(spec), spec
     except (ValueError, yaml.YAMLError) as exc:
         raise ConfigError(f"parameter '{name}': {exc}") from None

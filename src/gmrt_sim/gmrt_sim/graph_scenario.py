@@ -28,6 +28,7 @@ how it was made. Every key::
       tacho_mode: linear           # hold | linear: the tacho over an exchange interval
       current_limit: 80.0          # A, the plant's hardware current limit
       input_timeout: 5.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
+      pace: 1.0                    # lockstep: at most this many sim s per wall s (1: real time, as Gazebo; 0: as fast as it goes)
       nodes: [plant, drive, position_loop, lqg, command_source, wind]
       controllers: [position_loop, lqg]   # demand topics the drive listens to (<name>/demand); add the
                                    # name of an outside controller here (it ticks at position_loop.T)
@@ -42,6 +43,7 @@ from typing import Any
 
 import yaml
 
+from gmrt_common import yamlio
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, load_params, replace
 from gmrt_position_loop.commands import from_spec
@@ -66,6 +68,7 @@ class GraphSettings:
     tacho_mode: str = 'linear'
     current_limit: float = 80.0
     input_timeout: float = 5.0
+    pace: float = 1.0
     nodes: tuple[str, ...] = ALL_NODES
     controllers: tuple[str, ...] = ('position_loop', 'lqg')
 
@@ -113,7 +116,7 @@ class GraphScenario:
 def load_scenario(path: str | Path) -> GraphScenario:
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yamlio.safe_load(path.read_text())
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read scenario ({exc.strerror})') from None
     except yaml.YAMLError as exc:
@@ -211,6 +214,13 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
         raise ScenarioError(f"{source}: graph.mode must be lockstep or realtime, got {settings.mode!r}")
     if settings.tacho_mode not in ('hold', 'linear'):
         raise ScenarioError(f"{source}: graph.tacho_mode must be hold or linear")
+    try:
+        pace = float(settings.pace)
+    except (TypeError, ValueError):
+        pace = math.nan
+    if not (math.isfinite(pace) and pace >= 0):
+        raise ScenarioError(f"{source}: graph.pace must be a finite number >= 0 (sim s per wall s; 0: as fast "
+                            f"as it goes), got {settings.pace!r}")
     if wind is not None and 'wind' not in settings.nodes:
         raise ScenarioError(f"{source}: 'wind' is set but graph.nodes has no wind node")
     return GraphScenario(name=name, description=str(doc.get('description', '')), params_file=str(ppath),

@@ -39,6 +39,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from gmrt_common import yamlio
+
 from .recording import Recording, RecordingError, POSITION_TESTS, TEST_KINDS
 
 __all__ = ['read_recording', 'recording_from_graph', 'write_recording', 'typestore', 'TOPICS', 'kind_from_spec']
@@ -99,7 +101,7 @@ def _custom_data(path: Path) -> dict:
     if meta is None or not meta.exists():
         return {}
     try:
-        doc = yaml.safe_load(meta.read_text()) or {}
+        doc = yamlio.safe_load(meta.read_text()) or {}
     except yaml.YAMLError:
         return {}
     info = doc.get('rosbag2_bagfile_information', {}) or {}
@@ -152,7 +154,7 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
     scenario = {}
     if custom.get('scenario'):
         try:
-            scenario = yaml.safe_load(custom['scenario']) or {}
+            scenario = yamlio.safe_load(custom['scenario']) or {}
         except yaml.YAMLError:
             scenario = {}
     doctor = {}
@@ -367,7 +369,7 @@ def write_recording(rec: Recording, path: str | os.PathLike, description: str = 
 
         def conn(topic):
             if topic not in conns:
-                conns[topic] = w.add_connection(topic, MSG[topic], typestore=ts)
+                conns[topic] = w.add_connection('/' + topic, MSG[topic], typestore=ts)   # fully qualified, as rosbag2
             return conns[topic]
 
         msgs = []          # (t, topic, msg)
