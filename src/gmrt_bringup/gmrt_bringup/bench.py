@@ -30,6 +30,16 @@ ROOT = Path(os.environ.get('GMRT_ROOT', Path(__file__).resolve().parents[3]))
 SCENARIO = ROOT / 'config' / 'scenarios' / 'sidereal_wind.yaml'
 
 
+def cpu_times() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs from /proc/stat (None where there is none): steal is the time the
+    hypervisor ran something else while this VM's vCPUs wanted to run."""
+    try:
+        vals = [int(v) for v in Path('/proc/stat').read_text().split('\n', 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (vals[7] if len(vals) > 7 else 0), sum(vals[:8])
+
+
 def graph_run(duration: float, realtime: bool = False, record: str | None = None,
               exchange_rate: float | None = None) -> dict:
     """One `gmrt up` of the sidereal-wind scenario; returns the runner's summary."""
@@ -41,12 +51,31 @@ def graph_run(duration: float, realtime: bool = False, record: str | None = None
         sc = sc.with_graph(exchange_rate=float(exchange_rate))
     buf = io.StringIO()
     launch = GraphLaunch(sc, record=record, out=buf)
+    c0 = cpu_times()
+    probe = None
+    if realtime:   # the machine's own misses, measured at the same time (above the graph's priority)
+        import subprocess
+        probe = subprocess.Popen([sys.executable, '-m', 'gmrt_bringup.latency_probe', '--duration',
+                                  str(float(duration)), '--period', str(1.0 / sc.graph.exchange_rate),
+                                  '--priority', '20', '--json'], stdout=subprocess.PIPE, text=True)
     rc = launch.run()
+    c1 = cpu_times()
+    machine = None
+    if probe is not None:
+        try:
+            out, _ = probe.communicate(timeout=duration + 60.0)
+            machine = json.loads(out) if out.strip() else None
+        except (subprocess.TimeoutExpired, ValueError):
+            probe.kill()
     s = dict(launch.summary)
     s.update({'rc': rc, 'exchange_rate': sc.graph.exchange_rate, 'mode': sc.graph.mode,
               'nodes': list(sc.graph.nodes), 'log': buf.getvalue().strip().splitlines()[-1:]})
+    if c0 and c1 and c1[1] > c0[1]:
+        s['steal_pct'] = 100.0 * (c1[0] - c0[0]) / (c1[1] - c0[1])
     if realtime and s.get('cycles'):
         s['miss_rate'] = s['deadline_misses'] / s['cycles']
+    if machine is not None:
+        s['machine_probe'] = machine
     return s
 
 
@@ -143,6 +172,13 @@ def main(argv: list[str] | None = None) -> int:
             if 'miss_rate' in s:
                 line += (f'; deadline misses {s["deadline_misses"]} of {s["cycles"]} ({100 * s["miss_rate"]:.3f} %),'
                          f' max lateness {1e3 * s.get("max_lateness", 0):.1f} ms')
+            if 'machine_probe' in s:
+                m = s['machine_probe']
+                line += (f'\n{"":18s} bare machine at the same time (latency_probe, FIFO 20): {m["late"]} of '
+                         f'{m["periods"]} periods woke > {1e3 * m["budget"] * m["period_s"]:.1f} ms late '
+                         f'({m["late_pct"]:.3f} %), max {1e3 * m["max_lateness_s"]:.1f} ms')
+            if 'steal_pct' in s:
+                line += f'; vCPU steal {s["steal_pct"]:.2f} %'
             if s['rc'] != 0:
                 line += f'  [exit {s["rc"]}: {s.get("stop_reason")}]'
             print(line, file=sys.stderr if args.json == '-' else sys.stdout, flush=True)
