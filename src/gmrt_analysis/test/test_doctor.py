@@ -237,14 +237,15 @@ def test_small_bench_meets_the_targets_in_spirit():
 
 
 # ------------------------------------------------------------------ recordings of the node graph
-def _graph_recording(overrides):
+def _graph_recording(overrides, scenario='velocity_step', **changes):
     import yaml
     from gmrt_analysis.doctor.bagio import recording_from_graph
     from gmrt_sim.graph_runner import GraphRunner
     from gmrt_sim.graph_scenario import scenario_from_dict
     root = Path(os.environ['GMRT_ROOT'])
-    doc = yaml.safe_load((root / 'config' / 'scenarios' / 'velocity_step.yaml').read_text())
+    doc = yaml.safe_load((root / 'config' / 'scenarios' / f'{scenario}.yaml').read_text())
     doc['overrides'] = overrides
+    doc.update(changes)
     res = GraphRunner(scenario_from_dict(doc, base=root / 'config' / 'scenarios')).run()
     # the doctor sees how the test was run, never the parameter set or the overrides
     return recording_from_graph(res, {k: v for k, v in doc.items() if k not in ('params', 'overrides')})
@@ -262,6 +263,22 @@ def test_noise_free_graph_recordings(azimuth, overrides, verdict):
     rec = _graph_recording(overrides)
     d = diagnose(rec, azimuth, jobs=2)
     assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]
+
+
+@pytest.mark.parametrize('overrides, verdict', [
+    ({}, 'none'),
+    ({'effects.coulomb_friction.T_c': 3.0, 'effects.coulomb_friction.T_s': 3.4}, 'coulomb_friction'),
+])
+def test_sidereal_track_in_gusts(azimuth, overrides, verdict):
+    """A tracking recording with wind: the recorded wind/torque is a measured input and is replayed
+    (ignoring it, the doctor called the gust response a torque-constant error)."""
+    from gmrt_analysis.doctor.diagnose import diagnose
+    rec = _graph_recording(overrides, 'sidereal_wind', duration=40.0)
+    assert rec.kind == 'position_ramp' and rec.wind is not None and np.std(rec.wind) > 0
+    d = diagnose(rec, azimuth, jobs=2)
+    assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]
+    if verdict != 'none':
+        assert d.hypotheses[0].params['T_c'] == pytest.approx(3.0, rel=0.2)
 
 
 def test_motor_only_velocity_step(config_dir):

@@ -53,6 +53,7 @@ TOPICS = {
     'test_input': 'command/test_input',
     'applied': 'drive/applied_demand',
     'demand': 'position_loop/demand',
+    'wind': 'wind/torque',
 }
 MSG = {
     TOPICS['measurement']: 'gmrt_msgs/msg/Measurement',
@@ -62,6 +63,7 @@ MSG = {
     TOPICS['test_input']: 'gmrt_msgs/msg/TestInput',
     TOPICS['applied']: 'gmrt_msgs/msg/AppliedDemand',
     TOPICS['demand']: 'gmrt_msgs/msg/Demand',
+    TOPICS['wind']: 'gmrt_msgs/msg/WindTorque',
 }
 
 
@@ -220,6 +222,7 @@ _FIELDS = {
     TOPICS['reference']: ('position',),
     TOPICS['applied']: ('demand',),
     TOPICS['demand']: ('demand',),
+    TOPICS['wind']: ('torque',),
 }
 
 
@@ -283,6 +286,11 @@ def _assemble(series: dict, chunks: list, scenario: dict, doctor: dict, kind: st
                             'theta_ref': f"{TOPICS['reference']}.position",
                             'demand': 'drive/applied_demand.demand'}[name]
     rec.t_tick = ticks
+    t_w, w = get(TOPICS['wind'], 'torque')
+    if t_w is not None:        # a measured disturbance: replayed as recorded, held per sample
+        rec.t_wind, cols = _uniform_dedupe(t_w - t0, w)
+        rec.wind = cols['torque']
+        rec_topics['wind'] = f"{TOPICS['wind']}.torque"
     if chunks:
         ts = [stamp - t0 + dt * np.arange(s.size) for stamp, dt, s in sorted(chunks, key=lambda c: c[0])]
         us = [s for _, _, s in sorted(chunks, key=lambda c: c[0])]

@@ -51,7 +51,7 @@ ANALOG = ('V_tacho', 'I_a', 'V_cmd')
 #: servo-computer signals (at t_tick)
 TICK_SIGNALS = ('theta_ref', 'encoder', 'demand')
 UNITS = {'V_tacho': 'V', 'I_a': 'A', 'V_cmd': 'V', 'test_input': 'V', 'theta_ref': 'rad',
-         'encoder': 'rad', 'demand': 'V'}
+         'encoder': 'rad', 'demand': 'V', 'wind': 'N m'}
 
 
 @dataclasses.dataclass
@@ -70,6 +70,9 @@ class Recording:
     theta_ref: np.ndarray | None = None                # rad at t_tick
     encoder: np.ndarray | None = None                  # rad at t_tick
     demand: np.ndarray | None = None                   # V at t_tick
+    #: wind torque on the dish (N m), each sample held from its time in t_wind (a recorded input)
+    wind: np.ndarray | None = None
+    t_wind: np.ndarray | None = None
     #: free-form facts about the test, never the model's parameters: 'test_input_spec'
     #: / 'reference_spec' (the function generator's or the command's settings, a
     #: gmrt_position_loop.commands spec), 'initial' ('rest' / 'tracking'), 'source',
@@ -150,6 +153,10 @@ class Recording:
                 x = getattr(self, name)
                 if x is not None:
                     problems += self._check_series(name, x, self.t_tick, n)
+        if self.wind is not None:
+            problems += self._check_time('wind samples', self.t_wind, None, min_samples=2)
+            problems += self._check_series('wind', self.wind, self.t_wind,
+                                           None if self.t_wind is None else len(self.t_wind))
         if problems:
             raise RecordingError('recording cannot be diagnosed:\n  ' + '\n  '.join(problems))
         return self

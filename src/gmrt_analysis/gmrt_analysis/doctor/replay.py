@@ -260,6 +260,11 @@ class Replayer:
                 self.record_every = round(n) * h
         self.test_input = self._test_input()
         self._memo = _Memo(self.test_input) if self.test_input is not None else None
+        # a recorded wind torque (graph bags: wind/torque) is a measured input: replayed held per sample
+        self._wind = _Memo(SampledInput(rec.t_wind, rec.wind, mode='zoh')) if rec.wind is not None else None
+        if rec.wind is not None:
+            self.notes.append(f'wind torque replayed from {rec.wind.size} recorded samples '
+                              f'(rms {float(np.sqrt(np.mean(rec.wind ** 2))):.4g} N m)')
         self.reference = None
         if rec.loop == 'position':
             self.reference = TickReference(rec.t_tick, rec.theta_ref)
@@ -337,6 +342,8 @@ class Replayer:
     def scenario(self) -> Scenario:
         kw = dict(duration=self.duration, record_every=self.record_every, initial=self.initial,
                   theta0=self.theta0)
+        if self.rec.wind is not None:
+            kw['wind'] = self._wind
         if self.rec.loop == 'velocity':
             return Scenario(test_input=self._memo, controller='none', **kw)
         return Scenario(reference=self.reference, controller='position_loop', **kw)

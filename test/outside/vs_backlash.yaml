@@ -1,0 +1,10 @@
+name: ext_velocity_step
+description: outside recording, something concealed
+params: ../../config/azimuth.yaml
+overrides: {effects.backlash.enabled: true, effects.backlash.width: 0.0005}
+duration: 10.0
+initial: rest
+controller: none
+reference: {kind: hold, position: 0.0}
+test_input: {kind: velocity_step, amplitude: 1.0, t0: 0.5}
+wind: null
