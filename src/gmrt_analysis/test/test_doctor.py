@@ -321,3 +321,37 @@ def test_bag_with_time_running_backwards(tmp_path):
     w.close()
     with pytest.raises(RecordingError, match=r'plant/measurement: time runs backwards'):
         read_recording(bad)
+
+
+def _copy_bag(src, dst, rename):
+    """Copy bag `src` to `dst`, topic names through `rename` (a topic may map to several names)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from gmrt_analysis.doctor.bagio import _custom_data, typestore
+    ts = typestore()
+    w = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP)
+    for k, v in _custom_data(src).items():
+        w.set_custom_data(k, v)
+    w.open()
+    conns = {}
+    with AnyReader([src], default_typestore=ts) as r:
+        for conn, t_ns, raw in r.messages():
+            for name in rename(conn.topic):
+                if name not in conns:
+                    conns[name] = w.add_connection(name, conn.msgtype, typestore=ts)
+                w.write(conns[name], t_ns, raw)
+    w.close()
+
+
+def test_namespaced_bag(tmp_path):
+    """An axis recorded under a namespace (/az/plant/measurement) reads like the root one; two axes in
+    one bag are refused, naming the topic and both names."""
+    from gmrt_analysis.doctor.bagio import read_recording, write_recording
+    from gmrt_analysis.doctor.recording import RecordingError
+    good = write_recording(_velocity_recording(), tmp_path / 'good')
+    _copy_bag(good, tmp_path / 'az', lambda t: ['/az' + t])
+    a, b = read_recording(good), read_recording(tmp_path / 'az')
+    assert a.kind == b.kind and np.array_equal(a.analog['V_tacho'], b.analog['V_tacho'])
+    _copy_bag(good, tmp_path / 'two', lambda t: ['/az' + t, '/el' + t])
+    with pytest.raises(RecordingError, match=r'topic plant/\w+ is recorded under 2 names \(/az/plant/\w+, /el/plant/\w+\)'):
+        read_recording(tmp_path / 'two')

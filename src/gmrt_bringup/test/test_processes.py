@@ -166,7 +166,7 @@ def test_params_over_ros2_and_a_killed_node(tmp_path):
 
 
 def test_ctrl_c_stops_cleanly(tmp_path):
-    up = Up(SCEN / 'log_sweep.yaml', '--record', tmp_path / 'bag')
+    up = Up(SCEN / 'log_sweep.yaml', '--record', tmp_path / 'bag', '--fast')
     assert up.wait_for('nodes up')
     time.sleep(2.0)
     up.p.send_signal(signal.SIGINT)
@@ -178,7 +178,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
 
 
 def test_killed_recorder_leaves_a_recoverable_bag(tmp_path):
-    up = Up(SCEN / 'log_sweep.yaml', '--record', tmp_path / 'bag', '--run-dir', tmp_path / 'run')
+    up = Up(SCEN / 'log_sweep.yaml', '--record', tmp_path / 'bag', '--run-dir', tmp_path / 'run', '--fast')
     assert up.wait_for('nodes up')
     # kill once the recorder has written more than its first chunk (a loaded machine is slower)
     t0 = time.monotonic()

@@ -143,6 +143,24 @@ def _on_grid(t: np.ndarray, cols: dict) -> tuple[np.ndarray, dict]:
     return t[on], {n: v[on] for n, v in cols.items()}
 
 
+def _graph_names(topics: list[str], path) -> dict[str, str]:
+    """{bag topic: graph topic} for the topics the doctor reads: '/plant/measurement', 'plant/measurement'
+    or a namespaced '/az/plant/measurement'. Two namespaces of one topic are refused (one axis per run)."""
+    out: dict[str, str] = {}
+    found: dict[str, list[str]] = {}
+    for topic in topics:
+        bare = topic.lstrip('/')
+        key = next((k for k in MSG if bare == k or bare.endswith('/' + k)), None)
+        if key is not None:
+            out[topic] = key
+            found.setdefault(key, []).append(topic)
+    for key, ts in found.items():
+        if len(ts) > 1:
+            raise RecordingError(f'{path}: topic {key} is recorded under {len(ts)} names ({", ".join(ts)}); '
+                                 f'the doctor diagnoses one axis at a time: record (or filter) one namespace')
+    return out
+
+
 def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only: bool = False) -> Recording:
     """Read a bag into a validated :class:`Recording`; `kind` overrides the test kind."""
     path = Path(path)
@@ -168,11 +186,12 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
     rows: dict[str, list] = {}
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:
-            want = [c for c in reader.connections if c.topic.lstrip('/') in MSG]
+            names = _graph_names([c.topic for c in reader.connections], path)
+            want = [c for c in reader.connections if c.topic in names]
             for conn, t_ns, raw in reader.messages(connections=want):
                 msg = reader.deserialize(raw, conn.msgtype)
                 st = msg.header.stamp
-                rows.setdefault(conn.topic.lstrip('/'), []).append((st.sec + st.nanosec * 1e-9, msg))
+                rows.setdefault(names[conn.topic], []).append((st.sec + st.nanosec * 1e-9, msg))
     except RecordingError:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags raises many kinds on a broken bag
