@@ -7,6 +7,8 @@
     ros2 param describe <node> <name>
     ros2 node list
     ros2 topic list [-t]
+    ros2 topic echo <topic> [--once] [--no-arr]      messages as YAML, like ros2cli
+    ros2 topic hz <topic> [--window N]               wall-clock rate, printed each second like ros2cli
 
 `bin/ros2` runs a real ros2cli instead when one is installed elsewhere on PATH.
 Output and exit codes follow ros2cli's where they overlap.
@@ -213,8 +215,107 @@ def _topic_list(args) -> int:
     return 0
 
 
+def _topic_type(c: _Client, topic: str, wait: float) -> str | None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < wait:
+        for name, types in c.node.get_topic_names_and_types():
+            if name == topic and types:
+                return types[0]
+        c.rclpy.spin_once(c.node, timeout_sec=0.1)
+    return None
+
+
+def _msg_class(type_name: str):
+    import importlib
+    pkg, _, cls = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
+
+
+def _yaml_lines(msg, indent: str = '', no_arr: bool = False) -> list[str]:
+    """ros2cli's echo layout: one `field: value` per line, nested messages indented, arrays as YAML lists."""
+    out = []
+    for name in msg.get_fields_and_field_types():
+        v = getattr(msg, name)
+        if hasattr(v, 'get_fields_and_field_types'):
+            out.append(f'{indent}{name}:')
+            out += _yaml_lines(v, indent + '  ', no_arr)
+        elif isinstance(v, (list, tuple)) or (hasattr(v, 'tolist') and not isinstance(v, (str, bytes))):
+            items = list(v.tolist() if hasattr(v, 'tolist') else v)
+            if no_arr:
+                out.append(f"{indent}{name}: '<array type: {type(items[0]).__name__ if items else 'empty'}"
+                           f"[{len(items)}]>'")
+            elif not items:
+                out.append(f'{indent}{name}: []')
+            else:
+                out.append(f'{indent}{name}:')
+                out += [f'{indent}- {x!r}' if isinstance(x, str) else f'{indent}- {x}' for x in items]
+        elif isinstance(v, str):
+            out.append(f"{indent}{name}: {v}" if v else f"{indent}{name}: ''")
+        elif isinstance(v, bool):
+            out.append(f'{indent}{name}: {str(v).lower()}')
+        else:
+            out.append(f'{indent}{name}: {v}')
+    return out
+
+
+def _topic_echo(args) -> int:
+    c = _Client(args.timeout)
+    topic = _node_name(args.topic)
+    try:
+        mtype = _topic_type(c, topic, args.timeout)
+        if mtype is None:
+            print(f'WARNING: topic [{topic}] does not appear to be published yet\n'
+                  f'Could not determine the type for the passed topic', file=sys.stderr)
+            return 1
+        done = []
+
+        def cb(msg):
+            print('\n'.join(_yaml_lines(msg, no_arr=args.no_arr)) + '\n---', flush=True)
+            done.append(1)
+        c.node.create_subscription(_msg_class(mtype), topic, cb, 10)
+        while not (args.once and done):
+            c.rclpy.spin_once(c.node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        c.close()
+    return 0
+
+
+def _topic_hz(args) -> int:
+    import statistics
+    c = _Client(args.timeout)
+    topic = _node_name(args.topic)
+    try:
+        mtype = _topic_type(c, topic, args.timeout)
+        if mtype is None:
+            print(f'WARNING: topic [{topic}] does not appear to be published yet', file=sys.stderr)
+            return 1
+        stamps: list[float] = []
+        c.node.create_subscription(_msg_class(mtype), topic, lambda _m: stamps.append(time.monotonic()), 100)
+        last_print = time.monotonic()
+        t_end = None if args.duration is None else last_print + args.duration
+        while t_end is None or time.monotonic() < t_end:
+            c.rclpy.spin_once(c.node, timeout_sec=0.05)
+            if time.monotonic() - last_print >= 1.0:
+                last_print = time.monotonic()
+                win = stamps[-(args.window + 1):]
+                if len(win) < 2:
+                    print('no new messages')
+                    continue
+                d = [b - a for a, b in zip(win, win[1:])]
+                mean = statistics.fmean(d)
+                print(f'average rate: {1.0 / mean:.3f}\n\tmin: {min(d):.3f}s max: {max(d):.3f}s std dev: '
+                      f'{statistics.pstdev(d):.5f}s window: {len(win)}', flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        c.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='ros2', description='ros2 (gmrt-servo shim: run, param, node list, topic list)')
+    ap = argparse.ArgumentParser(prog='ros2', description='ros2 (gmrt-servo shim: run, param, node list, topic list|echo|hz)')
     sub = ap.add_subparsers(dest='command', required=True)
     r = sub.add_parser('run', help='run an executable of a package')
     r.add_argument('--prefix', help='prefix command, e.g. "gdb -ex run --args"')
@@ -240,6 +341,16 @@ def main(argv: list[str] | None = None) -> int:
     tl.add_argument('-t', '--show-types', action='store_true')
     tl.add_argument('--spin-time', type=float, default=3.0)
     tl.add_argument('--timeout', type=float, default=5.0)
+    te = tsub.add_parser('echo', help='print the messages of a topic (YAML)')
+    te.add_argument('topic')
+    te.add_argument('--once', action='store_true', help='print one message and exit')
+    te.add_argument('--no-arr', action='store_true', help='print array fields as their size only')
+    te.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the topic (default 5)')
+    th = tsub.add_parser('hz', help='wall-clock rate of a topic (at the default pace 1 this is the sim rate)')
+    th.add_argument('topic')
+    th.add_argument('--window', '-w', type=int, default=10000, help='messages in the window (default 10000)')
+    th.add_argument('--duration', type=float, help='stop after this many seconds (default: Ctrl-C)')
+    th.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the topic (default 5)')
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command == 'run':
         if args.argv and args.argv[0] == '--':
@@ -249,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         return _param(args)
     if args.command == 'node':
         return _node_list(args)
-    return _topic_list(args)
+    return {'list': _topic_list, 'echo': _topic_echo, 'hz': _topic_hz}[args.verb](args)
 
 
 if __name__ == '__main__':

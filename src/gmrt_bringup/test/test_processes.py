@@ -266,3 +266,22 @@ def test_outside_subscriber_sees_the_documented_rates(tmp_path):
         r = seen[topic]
         assert r['rate_hz'] == pytest.approx(hz, rel=0.02), r
         assert r['dropped'] == 0, r
+
+
+def test_ros2_topic_echo_and_hz():
+    """The shim's `ros2 topic echo --once` prints a message as YAML; `ros2 topic hz` a wall-clock rate
+    (at the default pace, the sim rate: 200 Hz for plant/measurement, less only if the machine lags)."""
+    import re
+    up = Up(SCEN / 'velocity_step.yaml', '--duration', 30.0)
+    try:
+        assert up.wait_for('nodes up'), ''.join(up.lines)
+        echo = subprocess.run([ROS2, 'topic', 'echo', '/drive/applied_demand', '--once'], capture_output=True,
+                              text=True, timeout=30)
+        assert echo.returncode == 0 and 'controller: none' in echo.stdout and 'stamp:' in echo.stdout, echo
+        hz = subprocess.run([ROS2, 'topic', 'hz', '/plant/measurement', '--duration', '3.5'], capture_output=True,
+                            text=True, timeout=30)
+        rates = [float(x) for x in re.findall(r'average rate: ([0-9.]+)', hz.stdout)]
+        assert rates and 100.0 < rates[-1] < 210.0, hz.stdout + hz.stderr
+    finally:
+        up.p.send_signal(signal.SIGINT)
+        up.finish()
