@@ -9,7 +9,9 @@ tick (no friction, no quantization, DAC limit kept):
 * position step (default 1 deg, the chapter 2 step): overshoot, settling time (2 % band),
   peak motor current;
 * sidereal ramp from steady tracking: mean tracking error over the second half;
-* constant disturbance torque on the dish (steady wind): the position error left at the end;
+* constant disturbance torque on the dish (steady wind): the position error left at the end
+  (mean over the last 20 s), of the dish and as the encoder reads it (what a controller
+  can drive to zero; the two differ by the 17-bit encoder's count, 9.9 arcsec, at most);
 * closed-loop bandwidth (-3 dB, theta_ref -> theta_c) of the linear sampled loop on the
   analog model.
 
@@ -112,7 +114,8 @@ def _run_batch(q: AxisParams, make, reference, duration, wind=None, initial='res
     sc = Scenario(duration=duration, reference=reference, wind=wind or Zero(), controller=make(q),
                   initial=initial, record_every=0.001)   # 1 kHz: the current peak lasts milliseconds
     r = sim.run(sc)
-    return r.t, r.signal('theta_c'), np.asarray(reference(r.t), float), r.signal('I_a')
+    return (r.t, r.signal('theta_c'), np.asarray(reference(r.t), float), r.signal('I_a'),
+            (r.t_tick, r.theta_ref - r.encoder))
 
 
 def _run_linear(q: AxisParams, make, reference, duration, wind=None, initial='rest'):
@@ -141,7 +144,7 @@ def _run_linear(q: AxisParams, make, reference, duration, wind=None, initial='re
         th[k], cur[k] = meas['encoder'], float(C[ii] @ x)
         u = float(ctrl.step(t[k], ref[k], meas))
         x = Phi @ x + G[:, 0] * u + G[:, 1] * tw[k]
-    return t, th, ref, cur
+    return t, th, ref, cur, (t, ref - th)
 
 
 def compare_controllers(config, step: float = math.radians(1.0), tau_w: float = TAU_WIND,
@@ -164,22 +167,23 @@ def compare_controllers(config, step: float = math.radians(1.0), tau_w: float = 
         raise ValueError(f"simulator must be 'batch' or 'linear', got {simulator!r}")
     from gmrt_position_loop.commands import Hold, Ramp, Step
     ana = analog_plant(p)
-    cols, vals = [], {k: [] for k in ('os', 'ts', 'ipk', 'ramp', 'wind', 'bw')}
+    cols, vals = [], {k: [] for k in ('os', 'ts', 'ipk', 'ramp', 'wind', 'wind_enc', 'bw')}
     t_step, t_ramp, t_wind = 120.0, 100.0, 200.0
     for name, q, make in _controllers(p):
         cols.append(name)
-        t, th, ref, cur = run(q, make, Step(step, t0=1.0), t_step)
+        t, th, ref, cur, _ = run(q, make, Step(step, t0=1.0), t_step)
         sm = step_metrics(t[t >= 1.0] - 1.0, th[t >= 1.0], step)
         vals['os'].append(sm['overshoot_pct'])
         vals['ts'].append(sm['settling_s'])
         vals['ipk'].append(float(np.max(np.abs(cur))))
-        t, th, ref, _ = run(q, make, Ramp(rate=p.lqg.ramp_rate), t_ramp, initial='tracking')
+        t, th, ref, _, _ = run(q, make, Ramp(rate=p.lqg.ramp_rate), t_ramp, initial='tracking')
         sel = t >= t_ramp / 2
         vals['ramp'].append(float(np.mean(ref[sel] - th[sel]) * ARCSEC))
         wind = (lambda tt, tw=tau_w: tw * (np.asarray(tt, float) >= 5.0))
-        t, th, ref, _ = run(q, make, Hold(0.0), t_wind, wind=wind)
+        t, th, ref, _, (tt, e_enc) = run(q, make, Hold(0.0), t_wind, wind=wind)
         sel = t >= t_wind - 20.0
         vals['wind'].append(float(np.mean(ref[sel] - th[sel]) * ARCSEC))
+        vals['wind_enc'].append(float(np.mean(e_enc[tt >= t_wind - 20.0]) * ARCSEC))
         if name == 'classical':
             vals['bw'].append(classical_bandwidth(p, ana))
         else:
@@ -189,7 +193,8 @@ def compare_controllers(config, step: float = math.radians(1.0), tau_w: float = 
             ('peak motor current (step)', 'A', tuple(vals['ipk'])),
             ('ramp tracking error (mean, 2nd half)', 'arcsec', tuple(vals['ramp'])),
             ('closed-loop bandwidth (-3 dB)', 'Hz', tuple(vals['bw'])),
-            ('steady error under constant disturbance torque', 'arcsec', tuple(vals['wind'])))
+            ('steady error under constant disturbance torque', 'arcsec', tuple(vals['wind'])),
+            ('the same error as the encoder reads it', 'arcsec', tuple(vals['wind_enc'])))
     settings = {'step': f'{math.degrees(step):g} deg', 'ramp': f'{p.lqg.ramp_rate * ARCSEC:g} arcsec/s',
                 'tau_w': f'{tau_w:g} N m', 'simulator': simulator,
                 'rates': f'classical {1 / p.position_loop.T:g} Hz, LQG {p.lqg.rate:g} Hz'}

@@ -76,3 +76,6 @@ def test_comparison_table_batch():
     assert max(ipk.values()) <= 81.0   # the 80 A limit clamps the current command; the MCC loop overshoots it by < 1 %
     wind = {c: abs(tab.value('steady error under constant disturbance torque', c)) for c in tab.columns}
     assert wind['LQG + integral'] < 10.0 < wind['LQG']            # within one 17-bit encoder count
+    # what the controllers see: integral action drives the encoder reading onto the reference exactly
+    read = {c: abs(tab.value('the same error as the encoder reads it', c)) for c in tab.columns}
+    assert read['LQG + integral'] < 1e-9 and read['LQG'] > 10.0
