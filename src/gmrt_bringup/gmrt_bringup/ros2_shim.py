@@ -215,14 +215,19 @@ def _topic_list(args) -> int:
     return 0
 
 
-def _topic_type(c: _Client, topic: str, wait: float) -> str | None:
+def _subscribe(c: _Client, topic: str, callback, depth: int) -> bool:
+    """Subscribe `callback` to `topic` once its type is known (within c.timeout); False, with ros2cli's
+    warning, when the topic does not appear."""
     t0 = time.monotonic()
-    while time.monotonic() - t0 < wait:
+    while time.monotonic() - t0 < c.timeout:
         for name, types in c.node.get_topic_names_and_types():
             if name == topic and types:
-                return types[0]
+                c.node.create_subscription(_msg_class(types[0]), topic, callback, depth)
+                return True
         c.rclpy.spin_once(c.node, timeout_sec=0.1)
-    return None
+    print(f'WARNING: topic [{topic}] does not appear to be published yet\n'
+          f'Could not determine the type for the passed topic', file=sys.stderr)
+    return False
 
 
 def _msg_class(type_name: str):
@@ -262,17 +267,13 @@ def _topic_echo(args) -> int:
     c = _Client(args.timeout)
     topic = _node_name(args.topic)
     try:
-        mtype = _topic_type(c, topic, args.timeout)
-        if mtype is None:
-            print(f'WARNING: topic [{topic}] does not appear to be published yet\n'
-                  f'Could not determine the type for the passed topic', file=sys.stderr)
-            return 1
         done = []
 
         def cb(msg):
             print('\n'.join(_yaml_lines(msg, no_arr=args.no_arr)) + '\n---', flush=True)
             done.append(1)
-        c.node.create_subscription(_msg_class(mtype), topic, cb, 10)
+        if not _subscribe(c, topic, cb, 10):
+            return 1
         while not (args.once and done):
             c.rclpy.spin_once(c.node, timeout_sec=0.1)
     except KeyboardInterrupt:
@@ -287,12 +288,9 @@ def _topic_hz(args) -> int:
     c = _Client(args.timeout)
     topic = _node_name(args.topic)
     try:
-        mtype = _topic_type(c, topic, args.timeout)
-        if mtype is None:
-            print(f'WARNING: topic [{topic}] does not appear to be published yet', file=sys.stderr)
-            return 1
         stamps: list[float] = []
-        c.node.create_subscription(_msg_class(mtype), topic, lambda _m: stamps.append(time.monotonic()), 100)
+        if not _subscribe(c, topic, lambda _m: stamps.append(time.monotonic()), 100):
+            return 1
         last_print = time.monotonic()
         t_end = None if args.duration is None else last_print + args.duration
         while t_end is None or time.monotonic() < t_end:
