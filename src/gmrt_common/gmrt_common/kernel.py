@@ -215,6 +215,16 @@ def _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xn):
 
 
 @njit(cache=True, inline='always')
+def _earlier_crossing(alpha, g0, g1):
+    """min(alpha, the fraction where g, linear from g0 to g1 over the step, crosses zero) (0..1)."""
+    if g0 != g1:
+        a = g0 / (g0 - g1)
+        if 0.0 <= a < alpha:
+            return a
+    return alpha
+
+
+@njit(cache=True, inline='always')
 def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
     """Fraction of the step (0..1) at which the earliest changed channel switched.
 
@@ -232,20 +242,14 @@ def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
             r = idx[O_VFREE + c]
             g0 = abs(_row(C, D, 0, r, x0, u0)) - cfg[CL_LIM + c]
             g1 = abs(_row(C, D, 0, r, x1, u1)) - cfg[CL_LIM + c]
-            if g0 != g1:
-                a = g0 / (g0 - g1)
-                if 0.0 <= a < alpha:
-                    alpha = a
+            alpha = _earlier_crossing(alpha, g0, g1)
     for c in range(n_bl):
         b = 1 << (n_cl + n_sa + c)
         if (m0 & b) != (m1 & b):
             r = idx[O_DELTA + c]
             g0 = abs(_row(C, D, 0, r, x0, u0)) - cfg[BL_HALF + c]
             g1 = abs(_row(C, D, 0, r, x1, u1)) - cfg[BL_HALF + c]
-            if g0 != g1:
-                a = g0 / (g0 - g1)
-                if 0.0 <= a < alpha:
-                    alpha = a
+            alpha = _earlier_crossing(alpha, g0, g1)
     for c in range(n_sa):
         b = 1 << (n_cl + c)
         if (m0 & b) != (m1 & b):
@@ -258,10 +262,7 @@ def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
                 s = 1.0 if x0[i5] > 0.0 else -1.0
                 g0 = s * _row(C, D, m0, r, x0, u0)
                 g1 = s * _row(C, D, m0, r, x1, u1)
-            if g0 != g1:
-                a = g0 / (g0 - g1)
-                if 0.0 <= a < alpha:
-                    alpha = a
+            alpha = _earlier_crossing(alpha, g0, g1)
     return alpha
 
 
