@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
-           'header_stamp_ns', 'MSG_TYPES', 'qualified']
+           'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class']
 
 #: ROS message type (rosbags name) per graph topic
 MSG_TYPES = {
@@ -100,6 +100,13 @@ def header_stamp_ns(raw: bytes) -> int:
     little = raw[1] == 1
     sec, nsec = struct.unpack('<iI' if little else '>iI', raw[4:12])
     return sec * 1_000_000_000 + nsec
+
+
+def msg_class(type_name: str):
+    """The rclpy message class of a ROS type name ('gmrt_msgs/msg/Measurement')."""
+    import importlib
+    pkg, _, cls = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
 
 
 def qualified(topic: str) -> str:

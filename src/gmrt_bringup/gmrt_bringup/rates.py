@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import json
 import sys
 import time
+
+from gmrt_bringup.bag import msg_class
 
 __all__ = ['TopicRate', 'measure_rates', 'main']
 
@@ -58,11 +59,6 @@ class TopicRate:
                 'span_s': (self.last - self.first) if self.received > 1 else 0.0}
 
 
-def _msg_class(type_name: str):
-    pkg, _, cls = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
-
-
 def measure_rates(duration: float = 10.0, depth: int = 100, wait: float = 30.0,
                   topics: list[str] | None = None) -> dict[str, TopicRate]:
     """Subscribe to every topic seen within `wait` wall seconds and count for `duration` wall seconds."""
@@ -94,7 +90,7 @@ def measure_rates(duration: float = 10.0, depth: int = 100, wait: float = 30.0,
                 if name in _SKIP or name in seen or (want is not None and name.lstrip('/') not in want):
                     continue
                 try:
-                    cls = _msg_class(types[0])
+                    cls = msg_class(types[0])
                 except (ImportError, AttributeError, ValueError):
                     continue
                 rec = seen[name] = TopicRate(name, types[0])

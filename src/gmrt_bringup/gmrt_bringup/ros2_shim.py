@@ -222,18 +222,13 @@ def _subscribe(c: _Client, topic: str, callback, depth: int) -> bool:
     while time.monotonic() - t0 < c.timeout:
         for name, types in c.node.get_topic_names_and_types():
             if name == topic and types:
-                c.node.create_subscription(_msg_class(types[0]), topic, callback, depth)
+                from gmrt_bringup.bag import msg_class
+                c.node.create_subscription(msg_class(types[0]), topic, callback, depth)
                 return True
         c.rclpy.spin_once(c.node, timeout_sec=0.1)
     print(f'WARNING: topic [{topic}] does not appear to be published yet\n'
           f'Could not determine the type for the passed topic', file=sys.stderr)
     return False
-
-
-def _msg_class(type_name: str):
-    import importlib
-    pkg, _, cls = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
 
 
 def _yaml_lines(msg, indent: str = '', no_arr: bool = False) -> list[str]:

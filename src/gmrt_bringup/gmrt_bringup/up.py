@@ -382,14 +382,10 @@ class GraphLaunch:
             node.create_subscription(Status, topic, lambda m, n=name: self.statuses.__setitem__(n, m), sq)
 
     def _make_recorder(self, node, specs):
-        from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, project_version
+        from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, msg_class, project_version
         from rosgraph_msgs.msg import Clock
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from gmrt_common.ros_node import CLOCK_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
-        CLOCK_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                      durability=DurabilityPolicy.VOLATILE)
+        from gmrt_common.ros_node import CLOCK_QOS, CLOCK_RECORD_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
         from gmrt_sim.graph_runner import controllers_of
-        import importlib
         sc = self.sc
         custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
                   'version': project_version(),
@@ -409,8 +405,7 @@ class GraphLaunch:
                 topics += ts
         for topic in topics:
             mtype = MSG_TYPES[topic]
-            pkg, _, cls = mtype.split('/')
-            msg_cls = getattr(importlib.import_module(f'{pkg}.msg'), cls)
+            msg_cls = msg_class(mtype)
             fast = LOCKSTEP_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             status = STATUS_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             qos = status if topic.endswith('/status') else fast

@@ -31,7 +31,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
-__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS',
+__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'CLOCK_RECORD_QOS',
            'REALTIME_SUB_QOS', 'run_node', 'ConfigError',
            'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
 
@@ -47,6 +47,9 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Re
                        durability=DurabilityPolicy.VOLATILE)
 CLOCK_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE)
+#: lockstep recording of /clock: every tick (reliable and deep; volatile, as the clock publisher)
+CLOCK_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
 #: real-time mode: how the nodes outside the hard loop (controllers, recorder) read the fast topics,
 #: for the same reason (they take the latest; nothing waits for them)
 REALTIME_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
