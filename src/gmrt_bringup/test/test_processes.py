@@ -275,11 +275,12 @@ def test_ros2_topic_echo_and_hz():
     up = Up(SCEN / 'velocity_step.yaml', '--duration', 30.0)
     try:
         assert up.wait_for('nodes up'), ''.join(up.lines)
-        echo = subprocess.run([ROS2, 'topic', 'echo', '/drive/applied_demand', '--once'], capture_output=True,
-                              text=True, timeout=30)
+        # discovery of a new participant can take seconds on a loaded machine: allow it 20 s
+        echo = subprocess.run([ROS2, 'topic', 'echo', '/drive/applied_demand', '--once', '--timeout', '20'],
+                              capture_output=True, text=True, timeout=60)
         assert echo.returncode == 0 and 'controller: none' in echo.stdout and 'stamp:' in echo.stdout, echo
-        hz = subprocess.run([ROS2, 'topic', 'hz', '/plant/measurement', '--duration', '3.5'], capture_output=True,
-                            text=True, timeout=30)
+        hz = subprocess.run([ROS2, 'topic', 'hz', '/plant/measurement', '--duration', '3.5', '--timeout', '20'],
+                            capture_output=True, text=True, timeout=60)
         rates = [float(x) for x in re.findall(r'average rate: ([0-9.]+)', hz.stdout)]
         assert rates and 100.0 < rates[-1] < 210.0, hz.stdout + hz.stderr
     finally:
