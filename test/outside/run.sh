@@ -17,8 +17,9 @@ for f in "$here"/*.yaml; do
   gmrt doctor "$out/$n" --model config/azimuth.yaml --out "$out/$n.doctor" --quiet > "$out/$n.doctor.log" 2>&1
   t1=$(date +%s.%N)
   python - "$f" "$out/$n.doctor/diagnosis.json" "$t0" "$t1" <<'PY'
-import json, sys, yaml
-sc = yaml.safe_load(open(sys.argv[1]))
+import json, sys
+from gmrt_common.yamlio import safe_load
+sc = safe_load(open(sys.argv[1]))
 d = json.load(open(sys.argv[2]))
 h = d['hypotheses'][0] if d['verdict'] != 'none' else {}
 hidden = sc.get('overrides') or 'nothing'
