@@ -3,7 +3,7 @@
 <package format="3">
   <name>gmrt_analysis</name>
   <version>0.1.0</version>
-  <description>Analysis: frequency response, step metrics, seed-chapter reports, benchmarks, the mismatch doctor, and the gmrt command.</description>
+  <description>Analysis: frequency response, step metrics, seed-chapter reports, benchmarks and the gmrt command.</description>
   <maintainer email="servo@gmrt-servo.dev">gmrt-servo developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='gmrt-servo developers',
     maintainer_email='servo@gmrt-servo.dev',
-    description='Analysis: frequency response, step metrics, seed-chapter reports, benchmarks, the mismatch doctor, and the gmrt command.',
+    description='Analysis: frequency response, step metrics, seed-chapter reports, benchmarks and the gmrt command.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -22,8 +22,8 @@ COMMANDS = {
     'rates': ('gmrt_bringup.rates:main', "each topic's rate in sim time, as an outside subscriber sees it"),
     'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
-    'doctor': ('gmrt_analysis.doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
-    'doctor-bench': ('gmrt_analysis.doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
+    'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
+    'doctor-bench': ('gmrt_doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
 }
 
 

@@ -18,12 +18,12 @@ from gmrt_common.params import load_params, replace
 
 @pytest.fixture(scope='module', autouse=True)
 def _one_blas_thread():
-    from gmrt_analysis.doctor.threads import single_threaded_blas
+    from gmrt_doctor.threads import single_threaded_blas
     single_threaded_blas()
 
 
 def _velocity_recording(n=600, dt=0.01):
-    from gmrt_analysis.doctor.recording import Recording
+    from gmrt_doctor.recording import Recording
     t = (np.arange(n) + 1) * dt
     return Recording(kind='velocity_step', t=t, analog={'V_tacho': np.sin(t), 'I_a': np.cos(t)},
                      test_input=(t > 1).astype(float), t_tick=np.arange(n // 10) * 0.1,
@@ -32,7 +32,7 @@ def _velocity_recording(n=600, dt=0.01):
 
 # ------------------------------------------------------------------ bad input
 def test_missing_signal_is_named():
-    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_doctor.recording import RecordingError
     rec = _velocity_recording()
     del rec.analog['V_tacho']
     with pytest.raises(RecordingError, match='V_tacho'):
@@ -44,7 +44,7 @@ def test_missing_signal_is_named():
 
 
 def test_gap_backwards_nan_are_named():
-    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_doctor.recording import RecordingError
     rec = _velocity_recording()
     rec.t = rec.t.copy()
     rec.t[300:] += 0.5                       # a 0.5 s gap
@@ -68,8 +68,8 @@ def test_gap_backwards_nan_are_named():
 
 
 def test_bag_without_needed_topics(tmp_path):
-    from gmrt_analysis.doctor.bagio import read_recording, write_recording
-    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_doctor.bagio import read_recording, write_recording
+    from gmrt_doctor.recording import RecordingError
     rec = _velocity_recording()
     rec.test_input = None                    # a velocity-loop test without its test input
     rec.kind = 'velocity_step'
@@ -109,7 +109,7 @@ def test_cli_refuses_bad_config_before_any_work(tmp_path):
 
 # ------------------------------------------------------------------ replay and model family
 def test_fast_model_family_is_exact(azimuth):
-    from gmrt_analysis.doctor.replay import SimCache
+    from gmrt_doctor.replay import SimCache
     from gmrt_sim.analog import AnalogModel
     cache = SimCache()
     cache.get(azimuth)
@@ -126,9 +126,9 @@ def test_fast_model_family_is_exact(azimuth):
 def test_nominal_replay_reproduces_a_noise_free_recording(azimuth):
     """Replaying the truth's own inputs through the truth gives back the recording exactly
     (from the spec and from the samples)."""
-    from gmrt_analysis.doctor.replay import Replayer
-    from gmrt_analysis.doctor.signals import TESTS
-    from gmrt_analysis.doctor.truth import synthesize
+    from gmrt_doctor.replay import Replayer
+    from gmrt_doctor.signals import TESTS
+    from gmrt_doctor.truth import synthesize
     rng = np.random.default_rng(0)
     rec = synthesize(azimuth, 'velocity_step', rng, noise_scale=0.0)
     rp = Replayer(rec, azimuth)
@@ -147,8 +147,8 @@ def test_nominal_replay_reproduces_a_noise_free_recording(azimuth):
 # ------------------------------------------------------------------ outputs
 @pytest.fixture(scope='module')
 def friction_case(tmp_path_factory, azimuth):
-    from gmrt_analysis.doctor.bagio import write_recording
-    from gmrt_analysis.doctor.truth import draw_truth, synthesize
+    from gmrt_doctor.bagio import write_recording
+    from gmrt_doctor.truth import draw_truth, synthesize
     d = tmp_path_factory.mktemp('doctor')
     rng = np.random.default_rng(7)
     truth = draw_truth(azimuth, 'coulomb_friction', rng)
@@ -161,7 +161,7 @@ def friction_case(tmp_path_factory, azimuth):
 
 
 def test_cli_outputs_complete_and_valid(friction_case):
-    from gmrt_analysis.doctor.effects import CANDIDATES
+    from gmrt_doctor.effects import CANDIDATES
     truth, r, out = friction_case
     assert r.returncode == 0, r.stderr
     assert 'verdict: coulomb_friction' in r.stdout
@@ -195,9 +195,9 @@ def test_cli_outputs_complete_and_valid(friction_case):
 
 
 def test_verdict_none_keeps_the_config(tmp_path, azimuth):
-    from gmrt_analysis.doctor.diagnose import diagnose
-    from gmrt_analysis.doctor.report import write_outputs
-    from gmrt_analysis.doctor.truth import synthesize
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.report import write_outputs
+    from gmrt_doctor.truth import synthesize
     rec = synthesize(azimuth, 'velocity_step', np.random.default_rng(3))
     d = diagnose(rec, azimuth, jobs=2)
     assert d.verdict == 'none'
@@ -208,9 +208,9 @@ def test_verdict_none_keeps_the_config(tmp_path, azimuth):
 
 def test_unexcited_effect_is_not_claimed(azimuth):
     """A small velocity step never reaches the current limit: current_saturation is not excited."""
-    from gmrt_analysis.doctor.diagnose import diagnose
-    from gmrt_analysis.doctor.effects import CurrentSaturation
-    from gmrt_analysis.doctor.truth import synthesize
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.effects import CurrentSaturation
+    from gmrt_doctor.truth import synthesize
     truth = replace(azimuth, {'effects.current_saturation.I_max': 60.0})
     rec = synthesize(truth, 'velocity_step', np.random.default_rng(4))   # 1 V: peaks near 34 A
     d = diagnose(rec, azimuth, candidates=[CurrentSaturation()])
@@ -221,7 +221,7 @@ def test_unexcited_effect_is_not_claimed(azimuth):
 
 # ------------------------------------------------------------------ the bench
 def test_small_bench_meets_the_targets_in_spirit():
-    from gmrt_analysis.doctor.bench import run_bench
+    from gmrt_doctor.bench import run_bench
     cfg = str(Path(os.environ['GMRT_ROOT']) / 'config' / 'azimuth.yaml')
     s = run_bench(8, seed=5, config=cfg, jobs=2)
     rows = s['rows']
@@ -239,7 +239,7 @@ def test_small_bench_meets_the_targets_in_spirit():
 # ------------------------------------------------------------------ recordings of the node graph
 def _graph_recording(overrides, scenario='velocity_step', **changes):
     import yaml
-    from gmrt_analysis.doctor.bagio import recording_from_graph
+    from gmrt_doctor.bagio import recording_from_graph
     from gmrt_sim.graph_runner import GraphRunner
     from gmrt_sim.graph_scenario import scenario_from_dict
     root = Path(os.environ['GMRT_ROOT'])
@@ -259,7 +259,7 @@ def _graph_recording(overrides, scenario='velocity_step', **changes):
 def test_noise_free_graph_recordings(azimuth, overrides, verdict):
     """A noise-free recording of the node graph differs from the batch simulator by its split
     loops (about 1 % of the current's rms): that is not a finding; a concealed effect is."""
-    from gmrt_analysis.doctor.diagnose import diagnose
+    from gmrt_doctor.diagnose import diagnose
     rec = _graph_recording(overrides)
     d = diagnose(rec, azimuth, jobs=2)
     assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]
@@ -272,7 +272,7 @@ def test_noise_free_graph_recordings(azimuth, overrides, verdict):
 def test_sidereal_track_in_gusts(azimuth, overrides, verdict):
     """A tracking recording with wind: the recorded wind/torque is a measured input and is replayed
     (ignoring it, the doctor called the gust response a torque-constant error)."""
-    from gmrt_analysis.doctor.diagnose import diagnose
+    from gmrt_doctor.diagnose import diagnose
     rec = _graph_recording(overrides, 'sidereal_wind', duration=40.0)
     assert rec.kind == 'position_ramp' and rec.wind is not None and np.std(rec.wind) > 0
     d = diagnose(rec, azimuth, jobs=2)
@@ -283,9 +283,9 @@ def test_sidereal_track_in_gusts(azimuth, overrides, verdict):
 
 def test_motor_only_velocity_step(config_dir):
     """The seed's section 2.2 bench test: motor alone, no antenna, no axis encoder."""
-    from gmrt_analysis.doctor.diagnose import diagnose
-    from gmrt_analysis.doctor.recording import RecordingError
-    from gmrt_analysis.doctor.truth import synthesize
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.recording import RecordingError
+    from gmrt_doctor.truth import synthesize
     pm = load_params(config_dir / 'seed' / 'motor_test.yaml')
     truth = replace(pm, {'effects.coulomb_friction.T_c': 2.5, 'effects.coulomb_friction.T_s': 3.2})
     rec = synthesize(truth, 'velocity_step', np.random.default_rng(1), kind='motor_velocity_step')
@@ -302,8 +302,8 @@ def test_bag_with_time_running_backwards(tmp_path):
     """Stamps that go backwards in the bag's own order are refused, naming the topic."""
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from gmrt_analysis.doctor.bagio import read_recording, typestore, write_recording
-    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_doctor.bagio import read_recording, typestore, write_recording
+    from gmrt_doctor.recording import RecordingError
     good = write_recording(_velocity_recording(), tmp_path / 'good')
     ts = typestore()
     bad = tmp_path / 'bad'
@@ -327,7 +327,7 @@ def _copy_bag(src, dst, rename):
     """Copy bag `src` to `dst`, topic names through `rename` (a topic may map to several names)."""
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from gmrt_analysis.doctor.bagio import _custom_data, typestore
+    from gmrt_doctor.bagio import _custom_data, typestore
     ts = typestore()
     w = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP)
     for k, v in _custom_data(src).items():
@@ -346,8 +346,8 @@ def _copy_bag(src, dst, rename):
 def test_namespaced_bag(tmp_path):
     """An axis recorded under a namespace (/az/plant/measurement) reads like the root one; two axes in
     one bag are refused, naming the topic and both names."""
-    from gmrt_analysis.doctor.bagio import read_recording, write_recording
-    from gmrt_analysis.doctor.recording import RecordingError
+    from gmrt_doctor.bagio import read_recording, write_recording
+    from gmrt_doctor.recording import RecordingError
     good = write_recording(_velocity_recording(), tmp_path / 'good')
     _copy_bag(good, tmp_path / 'az', lambda t: ['/az' + t])
     a, b = read_recording(good), read_recording(tmp_path / 'az')
