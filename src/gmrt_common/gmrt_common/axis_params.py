@@ -46,6 +46,7 @@ class CurrentLoopParams:
     K_amp: float = param('V/V', 1e-3, 1e4, 'SCR amplifier gain (150 V / 12 V)')
     forward_gain: float = param('1', 1e-3, 1e4, 'calibrated loop-gain factor at the PI output')
     E_max: float = param('V', 1.0, 1e4, 'amplifier output voltage limit (+-)')
+    amp_lag: float = param('s', 0.0, 1.0, 'first-order lag of the SCR amplifier (0: none, the seed\'s ideal gain)')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,6 +118,8 @@ class CoulombFriction:
     enabled: bool = param('', doc='motor Coulomb friction with stiction')
     T_c: float = param('N m', 0.0, 1e3, 'Coulomb (sliding) friction torque at the motor')
     T_s: float = param('N m', 0.0, 1e3, 'static friction (stiction) torque at the motor, >= T_c')
+    w_s: float = param('rad/s', 0.0, 1e4, 'Stribeck speed at the motor: sliding friction T_c + (T_s - T_c) '
+                                           'exp(-(w/w_s)^2); 0: stiction only at rest (Karnopp)')
 
     def validate(self) -> None:
         if self.T_s < self.T_c:
@@ -140,6 +143,9 @@ class CurrentLoopBandwidth:
 class CurrentSaturation:
     enabled: bool = param('', doc='current limit on the current command')
     I_max: float = param('A', 0.1, 1e4, 'current limit of the equivalent motor')
+    at: str = param('', doc="where the limit acts: command (the counter-torque card's output, cmd A, is clamped) or "
+                            "current_loop (inside the MCC card, on its current reference: cmd A is not clamped)",
+                    choices=('command', 'current_loop'))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,8 +163,11 @@ class Quantization:
 
 @dataclasses.dataclass(frozen=True)
 class Delay:
-    enabled: bool = param('', doc='transport delay on the velocity demand')
+    enabled: bool = param('', doc='transport delay')
     seconds: float = param('s', 0.0, 1.0, 'delay')
+    at: str = param('', doc='where it acts: demand (the velocity demand, DAC + test input), tacho (the tacho '
+                            'feedback into the counter-torque card) or current_command (card output to the MCC card)',
+                    choices=('demand', 'tacho', 'current_command'))
 
 
 @dataclasses.dataclass(frozen=True)

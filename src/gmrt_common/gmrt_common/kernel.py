@@ -12,8 +12,12 @@ channels of each switching element, and resolving motor friction implicitly:
   mode; in contact the offset input is ``-K_gp b/2 sign(delta)``;
 * friction (Karnopp, implicit): the friction torque is chosen so that a
   motor at rest stays at rest while the torque it needs is within stiction
-  T_s; a sliding motor sees -T_c sign(omega); a reversal inside a step ends
-  at rest or breaks away with the torque clipped to T_s.
+  T_s; a sliding motor sees -T(omega) sign(omega); a reversal inside a step
+  ends at rest or breaks away with the torque clipped to T_s. T(omega) =
+  T_c, or with a Stribeck speed w_s > 0, T_c + (T_s - T_c) exp(-(omega/w_s)^2);
+* delayed feedback (at most one channel): an output row fed back into an
+  input column d steps later (a transport delay inside the loop, e.g. in
+  the tacho feedback), through a ring buffer that persists between calls.
 
 Mode bits: clamp channels first, then saturation channels, then backlash
 channels (one channel each: clamp = 1, saturated = 2, gap = 4). The batch
@@ -45,13 +49,16 @@ F_TC, F_TS = 4, 4 + MAX_CHANNELS                      # friction T_c[c], T_s[c]
 CL_LIM = 4 + 2 * MAX_CHANNELS                         # clamp limit[c]
 SA_LIM = CL_LIM + MAX_CHANNELS                        # v5 limit[c]
 BL_HALF, BL_K = SA_LIM + MAX_CHANNELS, SA_LIM + 2 * MAX_CHANNELS   # half gap[c], K_gp[c]
-CFG_SIZE = BL_K + MAX_CHANNELS
+F_WS = BL_K + MAX_CHANNELS                            # Stribeck speed w_s[c] (0: none)
+N_DL, DL_STEPS = F_WS + MAX_CHANNELS, F_WS + MAX_CHANNELS + 1   # delayed feedback: count (0/1), steps
+CFG_SIZE = DL_STEPS + 1
 # idx (int64): per-channel state / output-row / input-column indices
 I_OMEGA, U_TAU_F = 0, MAX_CHANNELS
 O_VFREE, U_VHOLD = 2 * MAX_CHANNELS, 3 * MAX_CHANNELS
 I_V5, O_DV5 = 4 * MAX_CHANNELS, 5 * MAX_CHANNELS
 O_DELTA, U_TAU_BL = 6 * MAX_CHANNELS, 7 * MAX_CHANNELS
-IDX_SIZE = 8 * MAX_CHANNELS
+O_DL, U_DL = 8 * MAX_CHANNELS, 8 * MAX_CHANNELS + 1
+IDX_SIZE = 8 * MAX_CHANNELS + 2
 
 
 class Config:
@@ -60,6 +67,9 @@ class Config:
     def __init__(self):
         self.cfg = np.zeros(CFG_SIZE)
         self.idx = -np.ones(IDX_SIZE, dtype=np.int64)
+        #: ring buffer of the delayed-feedback channel and its position (see :meth:`reset`)
+        self.fb = np.zeros(1)
+        self.fbpos = np.zeros(1, dtype=np.int64)
 
     def _next(self, slot: int) -> int:
         c = int(self.cfg[slot])
@@ -68,11 +78,27 @@ class Config:
         self.cfg[slot] = c + 1
         return c
 
-    def friction(self, T_c: float, T_s: float, i_omega: int, u_tau_f: int) -> 'Config':
+    def friction(self, T_c: float, T_s: float, i_omega: int, u_tau_f: int, w_s: float = 0.0) -> 'Config':
         c = self._next(N_FRIC)
-        self.cfg[F_TC + c], self.cfg[F_TS + c] = T_c, T_s
+        self.cfg[F_TC + c], self.cfg[F_TS + c], self.cfg[F_WS + c] = T_c, T_s, w_s
         self.idx[I_OMEGA + c], self.idx[U_TAU_F + c] = i_omega, u_tau_f
         return self
+
+    def delayed_feedback(self, steps: int, o_src: int, u_dst: int) -> 'Config':
+        """Feed output row `o_src` into input column `u_dst`, `steps` (>= 1) steps later."""
+        if self.cfg[N_DL]:
+            raise ValueError('at most one delayed-feedback channel')
+        if steps < 1:
+            raise ValueError(f'a delayed feedback needs at least one step, got {steps}')
+        self.cfg[N_DL], self.cfg[DL_STEPS] = 1, steps
+        self.idx[O_DL], self.idx[U_DL] = o_src, u_dst
+        self.fb = np.zeros(int(steps))
+        return self
+
+    def reset(self, value: float = 0.0) -> None:
+        """Fill the delayed-feedback buffer (the fed-back output before t = 0) and rewind it."""
+        self.fb[:] = value
+        self.fbpos[0] = 0
 
     def clamp(self, lim: float, o_vcmd_free: int, u_vhold: int) -> 'Config':
         c = self._next(N_CLAMP)
@@ -194,11 +220,15 @@ def _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xn):
         w1 = xn[i_om]
         Tc = cfg[F_TC + c]
         Ts = cfg[F_TS + c]
+        ws = cfg[F_WS + c]
         if w0 > eps or w0 < -eps:
             s0 = 1.0 if w0 > 0.0 else -1.0
-            w1c = w1 - g * Tc * s0
+            Tsl = Tc
+            if ws > 0.0:
+                Tsl = Tc + (Ts - Tc) * np.exp(-(w0 / ws) ** 2)
+            w1c = w1 - g * Tsl * s0
             if w1c * s0 >= 0.0:
-                tau = -Tc * s0
+                tau = -Tsl * s0
             else:
                 tau = -w1 / g
                 if tau > Ts:
@@ -208,7 +238,8 @@ def _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xn):
         else:
             tau = -w1 / g
             if tau > Ts or tau < -Ts:
-                tau = -Tc if w1 > 0.0 else Tc
+                Tb = Ts if ws > 0.0 else Tc      # breaking away: the Stribeck curve starts at T_s
+                tau = -Tb if w1 > 0.0 else Tb
         for i in range(nx):
             xn[i] += Gm[i, u_f] * tau
         u[u_f] = tau
@@ -267,7 +298,7 @@ def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
 
 
 @njit(cache=True)
-def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_out):
+def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_out, fb, fbpos):
     """Step `x` (modified in place) through the rows of `u_ext` (n, n_u).
 
     The mode is chosen at the start of each step; when the state at the end
@@ -278,7 +309,9 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
 
     Writes outputs ``C[m] x + D[m] u`` and the state after every `out_every`-th
     step into `y_out` and `x_out` (rows: n // out_every), and the mode used into
-    `mode_out` (n). Returns the number of output rows written.
+    `mode_out` (n). Returns the number of output rows written. `fb`, `fbpos`:
+    the delayed-feedback ring buffer and its position (:meth:`Config.delayed_feedback`;
+    unused without the channel).
     """
     n = u_ext.shape[0]
     nx = x.shape[0]
@@ -290,10 +323,16 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
     xp = np.empty(nx)
     n_cl = int(cfg[N_CLAMP])
     n_sa = int(cfg[N_SAT])
+    n_dl = int(cfg[N_DL])
+    d_dl = int(cfg[DL_STEPS])
+    o_dl = idx[O_DL]
+    u_dl = idx[U_DL]
     rows = 0
     for k in range(n):
         for j in range(nu):
             u[j] = u_ext[k, j]
+        if n_dl > 0:
+            u[u_dl] = fb[fbpos[0]]
         m = select_mode(x, u, C, D, cfg, idx)
         _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xa)
         # which mode does the end of the step belong to?
@@ -301,6 +340,8 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
         if m1 != m:
             for j in range(nu):
                 u1[j] = u_ext[k, j]
+            if n_dl > 0:
+                u1[u_dl] = fb[fbpos[0]]
             for i in range(nx):
                 xp[i] = xa[i]
             m1 = select_mode(xp, u1, C, D, cfg, idx)
@@ -332,6 +373,9 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
             elif x[i5] < -lim5:
                 x[i5] = -lim5
         mode_out[k] = m
+        if n_dl > 0:
+            fb[fbpos[0]] = _row(C, D, m, o_dl, x, u)
+            fbpos[0] = (fbpos[0] + 1) % d_dl
         if out_every > 0 and (k + 1) % out_every == 0:
             for r in range(C.shape[1]):
                 y_out[rows, r] = _row(C, D, m, r, x, u)

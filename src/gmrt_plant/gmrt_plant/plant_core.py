@@ -124,7 +124,8 @@ class PlantCore:
         self.o_tau_f = self.outputs.index('tau_f')
         self.o_delta = self.outputs.index('delta_mesh')
         if e.coulomb_friction.enabled and (e.coulomb_friction.T_c > 0 or e.coulomb_friction.T_s > 0):
-            cfg.friction(e.coulomb_friction.T_c, e.coulomb_friction.T_s, self.i_omega, INPUTS.index('tau_f'))
+            cfg.friction(e.coulomb_friction.T_c, e.coulomb_friction.T_s, self.i_omega, INPUTS.index('tau_f'),
+                         e.coulomb_friction.w_s)
         if gap_modes:
             cfg.backlash(e.backlash.width, p.mechanics.K_gp, self.o_delta, INPUTS.index('tau_bl'))
         self.cfg = cfg
@@ -154,7 +155,7 @@ class PlantCore:
         self.last_y[self.o_tau_f] = 0.0
         # load the compiled kernel now, not in the first (real-time) interval
         advance(self.x.copy(), self.u.copy(), self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx,
-                self.y.copy(), self.xr.copy(), self.n_sub, self.modes.copy())
+                self.y.copy(), self.xr.copy(), self.n_sub, self.modes.copy(), self.cfg.fb.copy(), self.cfg.fbpos.copy())
 
     # ------------------------------------------------------------------ step
     def advance(self, current: np.ndarray, wind: np.ndarray | float = 0.0, input_fault: bool = False) -> None:
@@ -178,7 +179,7 @@ class PlantCore:
             self.y[0, self.o_tau_f] = 0.0
         else:
             advance(self.x, u, self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx,
-                    self.y, self.xr, self.n_sub, self.modes)
+                    self.y, self.xr, self.n_sub, self.modes, self.cfg.fb, self.cfg.fbpos)
         self.last_current = float(u[-1, 0])
         self.last_wind = float(u[-1, 2])
         self.last_y = self.y[0].copy()

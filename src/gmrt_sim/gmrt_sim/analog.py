@@ -4,9 +4,17 @@ Counter-torque card -> MCC PI + SCR amplifier -> armature -> mechanics, with
 the tacho feeding back; everything between the DAC and the encoder. The
 assembly is linear in each *mode* of its piecewise-linear elements:
 
-* clamp     the current command sits on the current limit (one per motor)
+* clamp     the current command sits on the current limit (one per motor; a
+            second channel when the limit acts inside the MCC card:
+            ``effects.current_saturation.at: current_loop``)
 * saturated the amplifier output E_a sits on +-E_max, v5 held (one per motor)
 * gap       the pinion is inside the backlash dead band (one per mesh)
+
+A transport delay inside the loop (``effects.delay.at``: ``tacho``, the tacho
+feedback into the card; ``current_command``, the card's output to the MCC
+card) cuts that connection: the delayed signal becomes the input ``V_fb``,
+fed from its source output by the kernel's delayed-feedback channel
+(:attr:`Topology.feedback`).
 
 Two topologies: ``equivalent`` (the seed's single equivalent motor, section
 2.1) and ``pair`` (the two counter-torqued motors A and B kept apart, each
@@ -55,6 +63,7 @@ class Topology:
     sat: tuple[tuple[str, str], ...]         # (v5 state, dv5_free output)
     backlash: tuple[tuple[str, str], ...]    # (mesh twist output, offset input)
     friction: tuple[tuple[str, str], ...]    # (motor speed state, friction input)
+    feedback: tuple[str, str] | None = None  # (delayed source output, input it feeds)
 
     @property
     def n_bits(self) -> int:
@@ -76,12 +85,35 @@ PAIR = Topology('pair', PAIR_INPUTS, OUTPUTS + PAIR_EXTRA_OUTPUTS,
                 friction=(('mechanics_omega_m_a', 'tau_f_a'), ('mechanics_omega_m_b', 'tau_f_b')))
 
 
+def _inner_limit(p: AxisParams) -> bool:
+    cs = p.effects.current_saturation
+    return bool(cs.enabled and cs.at == 'current_loop')
+
+
+def _loop_delay(p: AxisParams) -> str | None:
+    """'tacho' or 'current_command' when a transport delay acts inside the loop, else None."""
+    d = p.effects.delay
+    return d.at if d.enabled and d.seconds > 0.0 and d.at in ('tacho', 'current_command') else None
+
+
 def topology(p: AxisParams) -> Topology:
     if p.sim.motors == 'pair':
         if p.sim.load != 'antenna':
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
+        if _inner_limit(p) or _loop_delay(p):
+            raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
+                             "the demand only (effects.current_saturation.at: command, effects.delay.at: demand)")
         return PAIR
-    return EQUIVALENT
+    inner, dl = _inner_limit(p), _loop_delay(p)
+    if not inner and not dl:
+        return EQUIVALENT
+    inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('V_fb',) if dl else ())
+    outputs = OUTPUTS + (('V_ref_free',) if inner else ())
+    clamp = EQUIVALENT.clamp + ((('V_ref_free', 'V_ref_hold'),) if inner else ())
+    fb = None if not dl else (('V_tacho', 'V_fb') if dl == 'tacho' else ('V_cmd', 'V_fb'))
+    name = 'equivalent' + ('+inner_limit' if inner else '') + (f'+{dl}_delay' if dl else '')
+    return Topology(name, inputs, outputs, clamp=clamp, sat=EQUIVALENT.sat, backlash=EQUIVALENT.backlash,
+                    friction=EQUIVALENT.friction, feedback=fb)
 
 
 def mode_index(clamped: bool, saturated: bool, gap: bool) -> int:
@@ -93,7 +125,14 @@ def _tacho(k: float, speed: str, out: str, name: str) -> ct.StateSpace:
     return ct.ss([], [], [], [[k]], inputs=[speed], outputs=[out], name=name)
 
 
+def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.StateSpace:
+    return ct.ss(sys.A, sys.B, sys.C, sys.D, states=list(sys.state_labels),
+                 inputs=list(inputs or sys.input_labels), outputs=list(outputs or sys.output_labels),
+                 name=name or sys.name)
+
+
 def _equivalent(p, clamped, saturated, gap, open_tacho):
+    inner, dl = _inner_limit(p), _loop_delay(p)
     if p.sim.load == 'antenna':
         mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
         theta = 'theta_c'
@@ -104,16 +143,29 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
                      outputs=['theta_m', 'omega_m', 'delta_mesh'], name='mechanics')
         theta = 'theta_m'
     card = ct_card_block(p.velocity_loop, clamped=clamped[0])
-    inputs = list(INPUTS)
+    top = topology(p)
+    inputs = list(top.inputs)
     if open_tacho:
-        card = ct.ss(card.A, card.B, card.C, card.D, states=list(card.state_labels),
-                     inputs=['V_d', 'V_tacho_fb', 'V_cmd_hold'], outputs=list(card.output_labels),
-                     name='ct_card')
+        if dl:
+            raise ValueError('open_tacho: the velocity loop is already cut by a delay inside it (effects.delay.at)')
+        card = _relabel(card, inputs=['V_d', 'V_tacho_fb', 'V_cmd_hold'])
         inputs.append('V_tacho_fb')
-    blocks = [mech, armature_block(p.motor), mcc_block(p.current_loop, saturated=saturated[0]), card,
-              _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')]
+    elif dl == 'tacho':
+        card = _relabel(card, inputs=['V_d', 'V_fb', 'V_cmd_hold'])
+    mcc = mcc_block(p.current_loop, saturated=saturated[0])
+    blocks = [mech, armature_block(p.motor), card, _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')]
+    ref = 'V_fb' if dl == 'current_command' else 'V_cmd'        # what reaches the MCC card
+    if inner:
+        # the limit acts inside the MCC card, on its current reference: the card's output
+        # (cmd A, measured) is clamped only by its own op-amp rail
+        D = np.array([[0.0, 1.0], [1.0, 0.0]]) if clamped[1] else np.array([[1.0, 0.0], [1.0, 0.0]])
+        blocks.append(ct.ss([], [], [], D, inputs=[ref, 'V_ref_hold'], outputs=['V_ref', 'V_ref_free'],
+                            name='mcc_limit'))
+        ref = 'V_ref'
+    blocks.append(_relabel(mcc, inputs=[ref, 'I_a']) if ref != 'V_cmd' else mcc)
     outlist = ['omega_m', theta, 'I_a', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free', 'V_tacho', 'delta_mesh']
-    return blocks, inputs, outlist, list(OUTPUTS)
+    outlist += ['V_ref_free'] if inner else []
+    return blocks, inputs, outlist, list(top.outputs)
 
 
 def _pair_motor(p: AxisParams) -> AxisParams:

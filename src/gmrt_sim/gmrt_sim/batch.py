@@ -24,9 +24,8 @@ from gmrt_position_loop.position_loop import PositionLoop
 from gmrt_position_loop.quantizers import encoder
 from gmrt_sim.analog import AnalogModel
 from gmrt_velocity_loop.bandwidth import effective
-from gmrt_velocity_loop.current_loop import v_cmd_limit
+from gmrt_velocity_loop.current_loop import v5_limit, v_cmd_limit, v_ref_limit
 from gmrt_common.kernel import Config, advance
-from gmrt_velocity_loop.current_loop import v5_limit
 
 __all__ = ['Scenario', 'Result', 'Simulator', 'ProgressFn']
 
@@ -110,15 +109,19 @@ class Simulator:
         if e.coulomb_friction.enabled and (e.coulomb_friction.T_c > 0 or e.coulomb_friction.T_s > 0):
             for state, inp in top.friction:
                 cfg.friction(e.coulomb_friction.T_c * share, e.coulomb_friction.T_s * share,
-                             m.state_index(state), m.input_index(inp))
+                             m.state_index(state), m.input_index(inp), e.coulomb_friction.w_s)
         for out, inp in top.clamp:
-            cfg.clamp(v_cmd_limit(p), m.output_index(out), m.input_index(inp))
+            lim = v_ref_limit(p) if out == 'V_ref_free' else v_cmd_limit(p)
+            cfg.clamp(lim, m.output_index(out), m.input_index(inp))
         for state, out in top.sat:
             cfg.saturation(v5_limit(p.current_loop), m.state_index(state), m.output_index(out))
         if e.backlash.enabled and e.backlash.width > 0 and p.sim.load == 'antenna':
             for out, inp in top.backlash:
                 cfg.backlash(e.backlash.width, p.mechanics.K_gp * share, m.output_index(out),
                              m.input_index(inp))
+        if top.feedback is not None:
+            steps = max(int(round(e.delay.seconds / self.h)), 1)
+            cfg.delayed_feedback(steps, m.output_index(top.feedback[0]), m.input_index(top.feedback[1]))
         return cfg
 
     @property
@@ -139,7 +142,7 @@ class Simulator:
         Returns (x, V_d): the state and the demand (V) that holds it.
         """
         p, m = self.p, self.model
-        A, B = m.A[0], m.B[0]
+        A, B = self._closed(m.A[0], m.B[0], m.C[0], m.D[0])
         n = A.shape[0]
         xdot = np.zeros(n)
         for name, ratio in self._gear_ratios().items():
@@ -149,8 +152,12 @@ class Simulator:
         u[m.input_index('tau_w')] = tau_w
         fr = p.effects.coulomb_friction
         if fr.enabled and rate != 0.0:
+            T = fr.T_c
+            if fr.w_s > 0.0:
+                w = rate * self._gear_ratios().get('mechanics_theta_m', self._gear_ratios().get('theta_m', 1.0))
+                T = fr.T_c + (fr.T_s - fr.T_c) * math.exp(-(w / fr.w_s) ** 2)
             for _, inp in m.topology.friction:
-                u[m.input_index(inp)] = -fr.T_c / len(m.topology.friction) * math.copysign(1.0, rate)
+                u[m.input_index(inp)] = -T / len(m.topology.friction) * math.copysign(1.0, rate)
         M = np.zeros((n + 1, n + 1))
         M[:n, :n] = A
         M[:n, n] = B[:, m.input_index('V_d')]
@@ -159,6 +166,18 @@ class Simulator:
         sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
         return sol[:n], float(sol[n])
 
+    def _closed(self, A, B, C, D):
+        """(A, B) with the delayed feedback closed (steady states: the delayed signal equals its source)."""
+        fb = self.model.topology.feedback
+        if fb is None:
+            return A, B
+        m = self.model
+        o, i = m.output_index(fb[0]), m.input_index(fb[1])
+        bf = B[:, i:i + 1]
+        d = D[o].copy()
+        d[i] = 0.0
+        return A + bf @ C[o:o + 1], B + bf @ d[None, :]
+
     def _gear_ratios(self) -> dict[str, float]:
         """Angle of each position state per radian of axis angle, for rigid motion."""
         p, m = self.p, self.model
@@ -166,7 +185,7 @@ class Simulator:
             return {'theta_m': 1.0}
         n, ns = p.mechanics.N, p.mechanics.N_s
         out = {'mechanics_theta_c': 1.0, 'mechanics_theta_uc': 1.0}
-        for suffix in ([''] if m.topology.name == 'equivalent' else ['_a', '_b']):
+        for suffix in ([''] if m.topology is not None and m.topology.name.startswith('equivalent') else ['_a', '_b']):
             out[f'mechanics_theta_m{suffix}'] = n * ns
             out[f'mechanics_theta_g{suffix}'] = ns
         return out
@@ -201,7 +220,7 @@ class Simulator:
         q = p.effects.quantization
         ss = p.effects.speed_saturation
         dl = p.effects.delay
-        d_steps = int(round(dl.seconds / h)) if dl.enabled else 0
+        d_steps = int(round(dl.seconds / h)) if dl.enabled and dl.at == 'demand' else 0
         demand_hist = np.zeros(n_steps + 1)
 
         x = np.zeros(m.A.shape[1])
@@ -218,6 +237,13 @@ class Simulator:
                 x[m.state_index(name)] = sc.theta0 * ratio
         else:
             raise ValueError(f"Scenario.initial must be 'rest' or 'tracking', got {sc.initial!r}")
+        fb = m.topology.feedback
+        if fb is not None:      # the delayed signal before t = 0: its source at the initial state
+            u0 = self._base_input()
+            if sc.initial == 'tracking':
+                u0[m.input_index('V_d')] = vd0
+            o = m.output_index(fb[0])
+            self.cfg.reset(float(m.C[0][o] @ x + m.D[0][o] @ u0))
 
         n_out = len(m.outputs)
         outputs = np.zeros((n_ticks * rows_per_tick, n_out))
@@ -266,7 +292,8 @@ class Simulator:
     def _advance(self, x, u_ext, y_buf, x_rec, rec, mode_buf) -> None:
         """Advance `x` in place over the rows of `u_ext` (one controller interval)."""
         m = self.model
-        advance(x, u_ext, m.Phi, m.Gam, m.C, m.D, self.cfg.cfg, self.cfg.idx, y_buf, x_rec, rec, mode_buf)
+        advance(x, u_ext, m.Phi, m.Gam, m.C, m.D, self.cfg.cfg, self.cfg.idx, y_buf, x_rec, rec, mode_buf,
+                self.cfg.fb, self.cfg.fbpos)
 
     def _controller(self, spec):
         if spec is None or spec == 'none':

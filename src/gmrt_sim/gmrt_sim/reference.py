@@ -36,6 +36,8 @@ class ReferenceSimulator(Simulator):
 
     def _advance(self, x, u_ext, y_buf, x_rec, rec, mode_buf) -> None:
         m, h = self.model, self.h
+        if m.topology.feedback is not None:
+            raise NotImplementedError('the reference integration has no delay inside the loop (effects.delay.at)')
         n = u_ext.shape[0]
         # split the interval where the held inputs change
         change = np.nonzero(np.any(np.diff(u_ext, axis=0) != 0.0, axis=1))[0] + 1

@@ -23,7 +23,8 @@ def test_kernel_is_exact_for_the_linear_mode(azimuth):
     x = np.zeros(m.A.shape[1])
     y = np.zeros((1, len(OUTPUTS)))
     xs = np.zeros((1, x.size))
-    advance(x, u, m.Phi, m.Gam, m.C, m.D, Config().cfg, Config().idx, y, xs, n, np.zeros(n, dtype=np.int64))
+    c0 = Config()
+    advance(x, u, m.Phi, m.Gam, m.C, m.D, c0.cfg, c0.idx, y, xs, n, np.zeros(n, dtype=np.int64), c0.fb, c0.fbpos)
     # exact solution of x' = A x + B u from 0 over n h with constant u
     A, B = m.A[0], m.B[0]
     M = np.zeros((A.shape[0] + 1, A.shape[0] + 1))
@@ -46,7 +47,8 @@ def test_compiled_and_python_kernels_agree(azimuth):
         x = np.zeros(m.A.shape[1])
         y = np.zeros((n // 10, len(OUTPUTS)))
         xs = np.zeros((n // 10, x.size))
-        fn(x, u, m.Phi, m.Gam, m.C, m.D, sim.cfg.cfg, sim.cfg.idx, y, xs, 10, np.zeros(n, dtype=np.int64))
+        fn(x, u, m.Phi, m.Gam, m.C, m.D, sim.cfg.cfg, sim.cfg.idx, y, xs, 10, np.zeros(n, dtype=np.int64),
+           sim.cfg.fb.copy(), sim.cfg.fbpos.copy())
         outs.append(y)
     np.testing.assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12)
 
@@ -202,3 +204,55 @@ def test_lqg_runs_at_its_own_rate(azimuth):
                                         controller='lqg', record_every=0.01))
     assert np.diff(r.t_tick)[0] == pytest.approx(1.0 / azimuth.lqg.rate)
     assert np.degrees(r.signal('theta_c')[-1]) == pytest.approx(0.1, abs=0.005)
+
+
+# ---------------------------------------------------------------- effect forms (the doctor's library)
+def _composite_run(p, duration=12.0):
+    from gmrt_position_loop.commands import from_spec
+    f = from_spec({'kind': 'sum', 'parts': [{'kind': 'ramp_step', 'amplitude': 3.5, 'rise': 0.25, 't0': 1.0},
+                                            {'kind': 'ramp_step', 'amplitude': -7.0, 'rise': 0.5, 't0': 4.0}]})
+    return Simulator(p).run(Scenario(duration=duration, test_input=f, controller='none', record_every=0.002))
+
+
+def test_current_limit_inside_the_mcc_card_leaves_cmd_a_free(azimuth):
+    """at: current_loop limits the current as at: command does, but the measured cmd A is not clamped."""
+    lim = {'effects.current_saturation.I_max': 45.0}
+    r_cmd = _composite_run(replace(azimuth, lim))
+    r_in = _composite_run(replace(azimuth, {**lim, 'effects.current_saturation.at': 'current_loop'}))
+    for r in (r_cmd, r_in):
+        assert np.max(np.abs(r.signal('I_a'))) < 47.0
+    v_lim = 45.0 / 7.2727
+    assert np.max(np.abs(r_cmd.signal('V_cmd'))) <= v_lim + 1e-9
+    assert np.max(np.abs(r_in.signal('V_cmd'))) > v_lim + 0.5
+    np.testing.assert_allclose(r_in.signal('I_a'), r_cmd.signal('I_a'), atol=2.0)
+
+
+def test_delay_in_the_tacho_feedback_is_inside_the_loop(azimuth):
+    """A 40 ms delay on the demand shifts the response; in the tacho feedback it reshapes it (less damping)."""
+    d = {'effects.delay.enabled': True, 'effects.delay.seconds': 0.04}
+    r0 = _composite_run(azimuth)
+    r_dem = _composite_run(replace(azimuth, d))
+    r_tac = _composite_run(replace(azimuth, {**d, 'effects.delay.at': 'tacho'}))
+    k = int(0.04 / 0.002)
+    # the demand delay is a pure shift of the nominal response
+    np.testing.assert_allclose(r_dem.signal('V_tacho')[k:], r0.signal('V_tacho')[:-k], atol=0.02)
+    # inside the loop it is not: the step overshoots more
+    assert np.max(r_tac.signal('V_tacho')) > np.max(r0.signal('V_tacho')) + 0.05
+
+
+def test_amplifier_lag_slows_the_current_loop(azimuth):
+    from gmrt_velocity_loop.bandwidth import current_loop_bandwidth
+    bw0 = current_loop_bandwidth(azimuth)
+    bw1 = current_loop_bandwidth(replace(azimuth, {'current_loop.amp_lag': 0.01}))
+    bw2 = current_loop_bandwidth(replace(azimuth, {'current_loop.amp_lag': 0.03}))
+    assert bw0 > 300.0 and bw1 < 0.5 * bw0 and bw2 < 0.5 * bw1
+
+
+def test_stribeck_friction_falls_with_speed(azimuth):
+    """With w_s > 0 the sliding friction is T_s near rest and T_c at speed: the same steady speed as Coulomb T_c."""
+    fr = {'effects.coulomb_friction.T_c': 3.0, 'effects.coulomb_friction.T_s': 6.0}
+    r_c = _composite_run(replace(azimuth, {**fr, 'effects.coulomb_friction.T_s': 3.0}))
+    r_s = _composite_run(replace(azimuth, {**fr, 'effects.coulomb_friction.w_s': 2.0}))
+    i = np.searchsorted(r_c.t, 3.5)                 # 700 rpm, steady: Stribeck term gone
+    assert abs(r_s.signal('I_a')[i] - r_c.signal('I_a')[i]) < 0.05
+    assert not np.allclose(r_s.signal('I_a'), r_c.signal('I_a'), atol=0.2)

@@ -14,6 +14,11 @@ Output ``E_a = K_amp * forward_gain * v5`` (V) drives the armature. The
 amplifier output is limited to +-E_max: while saturated, v5 is held at its
 limit (the op-amp sits on its rail; C5 cannot charge further) and
 ``dv5_free`` (V/s) tells whether the error would drive it back.
+
+With ``amp_lag`` > 0 the SCR amplifier is a first-order lag rather than an
+ideal gain (a third state ``e``, V, the amplifier output)::
+
+    amp_lag e' = K_amp forward_gain v5 - e,   E_a = e
 """
 from __future__ import annotations
 
@@ -22,7 +27,7 @@ import numpy as np
 
 from gmrt_common.axis_params import CurrentLoopParams
 
-__all__ = ['mcc_block', 'pi_impedance', 'dc_gain', 'v5_limit', 'v_cmd_limit']
+__all__ = ['mcc_block', 'pi_impedance', 'dc_gain', 'v5_limit', 'v_cmd_limit', 'v_ref_limit']
 
 
 def mcc_block(cl: CurrentLoopParams, saturated: bool = False, name: str = 'mcc') -> ct.StateSpace:
@@ -40,7 +45,14 @@ def mcc_block(cl: CurrentLoopParams, saturated: bool = False, name: str = 'mcc')
         B = B.copy()
         A[0] = 0.0
         B[0] = 0.0
-    return ct.ss(A, B, C, D, states=['v5', 'v6'], inputs=['V_cmd', 'I_a'],
+    states = ['v5', 'v6']
+    if cl.amp_lag > 0.0:
+        k = cl.K_amp * cl.forward_gain
+        A = np.block([[A, np.zeros((2, 1))], [np.array([[k / cl.amp_lag, 0.0, -1.0 / cl.amp_lag]])]])
+        B = np.vstack([B, np.zeros((1, 2))])
+        C = np.array([[0.0, 0.0, 1.0], np.r_[C[1], 0.0]])
+        states.append('e')
+    return ct.ss(A, B, C, D, states=states, inputs=['V_cmd', 'I_a'],
                  outputs=['E_a', 'dv5_free'], name=name)
 
 
@@ -61,9 +73,17 @@ def v5_limit(cl: CurrentLoopParams) -> float:
 
 def v_cmd_limit(p) -> float:
     """Clamp of the current command (V) for AxisParams `p`: the card's op-amp rail, or the
-    current limit (effects.current_saturation) if lower."""
+    current limit (effects.current_saturation) if lower and it acts on the command."""
     lim = p.velocity_loop.V_cmd_max
     cs = p.effects.current_saturation
-    if cs.enabled:
+    if cs.enabled and cs.at == 'command':
         lim = min(lim, cs.I_max / dc_gain(p.current_loop))
     return lim
+
+
+def v_ref_limit(p) -> float:
+    """Clamp (V, in current-command volts) of the MCC card's current reference when the current
+    limit acts inside the card (effects.current_saturation.at: current_loop); never above the
+    card's rail, which clamps the command first."""
+    cs = p.effects.current_saturation
+    return min(p.velocity_loop.V_cmd_max, cs.I_max / dc_gain(p.current_loop))

@@ -65,6 +65,14 @@ class DriveCore:
                  initial_state: np.ndarray | None = None, safe_stop_rate: float = 2.0):
         if tacho_mode not in ('hold', 'linear'):
             raise ValueError(f"tacho_mode must be 'hold' or 'linear', got {tacho_mode!r}")
+        e = p.effects
+        if e.current_saturation.enabled and e.current_saturation.at != 'command':
+            raise ValueError(f"effects.current_saturation.at = {e.current_saturation.at!r}: the graph's drive "
+                             "clamps the current command only (at: command); the batch simulator and the doctor "
+                             "model the other places")
+        if e.delay.enabled and e.delay.at != 'demand':
+            raise ValueError(f"effects.delay.at = {e.delay.at!r}: the graph's drive delays the velocity demand only "
+                             "(at: demand); the batch simulator and the doctor model the other places")
         self.p = p
         self.h = p.sim.h
         self.n_sub = int(n_sub)
@@ -111,7 +119,7 @@ class DriveCore:
         self.last_y = self.C[0] @ self.x
         # load the compiled kernel now, not in the first (real-time) interval
         advance(self.x.copy(), self.u.copy(), self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx,
-                self.y.copy(), self.xr.copy(), 1, self.modes.copy())
+                self.y.copy(), self.xr.copy(), 1, self.modes.copy(), self.cfg.fb.copy(), self.cfg.fbpos.copy())
 
     # ------------------------------------------------------------ safe stop
     def safe_stop(self) -> None:
@@ -157,7 +165,7 @@ class DriveCore:
         x = self.x
         x[self.ix['q']] = 0.0
         advance(x, u, self.Phi, self.Gam, self.C, self.D, self.cfg.cfg, self.cfg.idx, self.y, self.xr, 1,
-                self.modes)
+                self.modes, self.cfg.fb, self.cfg.fbpos)
         q = self.y[:, OUTPUTS.index('q')]
         cur = np.empty(n)
         cur[0] = q[0]
