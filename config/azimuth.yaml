@@ -81,6 +81,9 @@
         enabled: true
         I_max: 80.0      # A, section 3.3.2 (2 x 40 A for the single equivalent motor)
         at: command      # the current command is clamped (section 3.3.2 gives the limit, not where it acts)
+        foldback: 0.0    # A/(rad/s), a constant limit (the seed gives one value)
+        floor: 0.0       # A, no foldback
+        soft: false      # a hard clamp
       speed_saturation:
         enabled: true
         V_max: 10.0      # V, section 2.2.1 (10 V = 2000 rpm)

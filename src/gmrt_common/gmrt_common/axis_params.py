@@ -146,6 +146,10 @@ class CurrentSaturation:
     at: str = param('', doc="where the limit acts: command (the counter-torque card's output, cmd A, is clamped) or "
                             "current_loop (inside the MCC card, on its current reference: cmd A is not clamped)",
                     choices=('command', 'current_loop'))
+    foldback: float = param('A/(rad/s)', 0.0, 100.0, 'the limit falls by this much per rad/s of motor speed '
+                                                      '(a speed foldback; 0: a constant limit)')
+    floor: float = param('A', 0.0, 1e4, 'the lowest the foldback takes the limit')
+    soft: bool = param('', doc='a soft limit, I_max tanh(I / I_max), instead of a hard clamp')
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,7 +5,11 @@ for n steps, choosing the mode m at the start of every step from up to two
 channels of each switching element, and resolving motor friction implicitly:
 
 * current-command clamp: the free current command (an output row) beyond
-  +-``lim`` selects the clamped mode and sets the hold input;
+  +-``lim`` selects the clamped mode and sets the hold input. The level may
+  fall with the motor speed (a foldback: ``max(floor, lim - fold |omega|)``)
+  and the clamp may be soft (``lim tanh(v / lim)``: clamped mode above a
+  quarter of the level, the hold input set from the free command at the
+  start of every step);
 * amplifier saturation: the PI output state v5 at +-``lim`` while the error
   drives it further selects the saturated mode (v5 held on its rail);
 * backlash: the mesh twist (an output row) inside +-``b/2`` selects the gap
@@ -51,14 +55,18 @@ SA_LIM = CL_LIM + MAX_CHANNELS                        # v5 limit[c]
 BL_HALF, BL_K = SA_LIM + MAX_CHANNELS, SA_LIM + 2 * MAX_CHANNELS   # half gap[c], K_gp[c]
 F_WS = BL_K + MAX_CHANNELS                            # Stribeck speed w_s[c] (0: none)
 N_DL, DL_STEPS = F_WS + MAX_CHANNELS, F_WS + MAX_CHANNELS + 1   # delayed feedback: count (0/1), steps
-CFG_SIZE = DL_STEPS + 1
+CL_FOLD = DL_STEPS + 1                                # clamp foldback (V per rad/s)[c]
+CL_FLOOR = CL_FOLD + MAX_CHANNELS                     # clamp floor (V)[c]
+CL_SOFT = CL_FLOOR + MAX_CHANNELS                     # clamp soft (tanh) flag[c]
+CFG_SIZE = CL_SOFT + MAX_CHANNELS
 # idx (int64): per-channel state / output-row / input-column indices
 I_OMEGA, U_TAU_F = 0, MAX_CHANNELS
 O_VFREE, U_VHOLD = 2 * MAX_CHANNELS, 3 * MAX_CHANNELS
 I_V5, O_DV5 = 4 * MAX_CHANNELS, 5 * MAX_CHANNELS
 O_DELTA, U_TAU_BL = 6 * MAX_CHANNELS, 7 * MAX_CHANNELS
 O_DL, U_DL = 8 * MAX_CHANNELS, 8 * MAX_CHANNELS + 1
-IDX_SIZE = 8 * MAX_CHANNELS + 2
+I_CL_OMEGA = 8 * MAX_CHANNELS + 2                     # motor-speed state of a foldback clamp[c]
+IDX_SIZE = 9 * MAX_CHANNELS + 2
 
 
 class Config:
@@ -100,10 +108,19 @@ class Config:
         self.fb[:] = value
         self.fbpos[0] = 0
 
-    def clamp(self, lim: float, o_vcmd_free: int, u_vhold: int) -> 'Config':
+    def clamp(self, lim: float, o_vcmd_free: int, u_vhold: int, fold: float = 0.0, floor: float = 0.0,
+              i_omega: int = -1, soft: bool = False) -> 'Config':
+        """A clamp of output row `o_vcmd_free` at +-`lim` through hold input `u_vhold`; with `fold` > 0 the
+        level is max(`floor`, lim - fold |x[i_omega]|); `soft`: lim tanh(v / lim) instead of a hard clamp."""
         c = self._next(N_CLAMP)
         self.cfg[CL_LIM + c] = lim
         self.idx[O_VFREE + c], self.idx[U_VHOLD + c] = o_vcmd_free, u_vhold
+        if fold > 0.0:
+            if i_omega < 0:
+                raise ValueError('a foldback clamp needs the motor-speed state')
+            self.cfg[CL_FOLD + c], self.cfg[CL_FLOOR + c] = fold, floor
+        self.idx[I_CL_OMEGA + c] = i_omega
+        self.cfg[CL_SOFT + c] = 1.0 if soft else 0.0
         return self
 
     def saturation(self, v5_lim: float, i_v5: int, o_dv5: int) -> 'Config':
@@ -135,6 +152,28 @@ def _row(C, D, m, r, x, u):
 
 
 @njit(cache=True, inline='always')
+def _clamp_level(c, x, cfg, idx):
+    """(threshold of the clamped mode, level) of clamp channel c at state x."""
+    lim = cfg[CL_LIM + c]
+    fold = cfg[CL_FOLD + c]
+    if fold > 0.0:
+        lim = lim - fold * abs(x[idx[I_CL_OMEGA + c]])
+        if lim < cfg[CL_FLOOR + c]:
+            lim = cfg[CL_FLOOR + c]
+    if cfg[CL_SOFT + c] > 0.0:
+        return 0.25 * lim, lim
+    return lim, lim
+
+
+@njit(cache=True, inline='always')
+def _clamp_hold(c, vfree, lim, cfg):
+    """The hold input (the clamped value) of clamp channel c for the free value vfree."""
+    if cfg[CL_SOFT + c] > 0.0:
+        return lim * np.tanh(vfree / lim)
+    return lim if vfree > 0.0 else -lim
+
+
+@njit(cache=True, inline='always')
 def select_mode(x, u, C, D, cfg, idx):
     """Mode index for state x and held inputs u; writes hold/offset inputs into u and projects v5."""
     n_cl = int(cfg[N_CLAMP])
@@ -143,13 +182,10 @@ def select_mode(x, u, C, D, cfg, idx):
     m = 0
     for c in range(n_cl):
         vfree = _row(C, D, 0, idx[O_VFREE + c], x, u)
-        lim = cfg[CL_LIM + c]
-        if vfree > lim:
+        thr, lim = _clamp_level(c, x, cfg, idx)
+        if vfree > thr or vfree < -thr:
             m |= 1 << c
-            u[idx[U_VHOLD + c]] = lim
-        elif vfree < -lim:
-            m |= 1 << c
-            u[idx[U_VHOLD + c]] = -lim
+            u[idx[U_VHOLD + c]] = _clamp_hold(c, vfree, lim, cfg)
     for c in range(n_bl):
         delta = _row(C, D, 0, idx[O_DELTA + c], x, u)
         half = cfg[BL_HALF + c]
@@ -180,7 +216,8 @@ def _mode_at(x, u, C, D, cfg, idx):
     n_bl = int(cfg[N_BL])
     m = 0
     for c in range(n_cl):
-        if abs(_row(C, D, 0, idx[O_VFREE + c], x, u)) > cfg[CL_LIM + c]:
+        thr, lim = _clamp_level(c, x, cfg, idx)
+        if abs(_row(C, D, 0, idx[O_VFREE + c], x, u)) > thr:
             m |= 1 << c
     for c in range(n_bl):
         if abs(_row(C, D, 0, idx[O_DELTA + c], x, u)) <= cfg[BL_HALF + c]:
@@ -271,8 +308,8 @@ def _switch_fraction(x0, m0, x1, m1, u0, u1, C, D, cfg, idx):
         b = 1 << c
         if (m0 & b) != (m1 & b):
             r = idx[O_VFREE + c]
-            g0 = abs(_row(C, D, 0, r, x0, u0)) - cfg[CL_LIM + c]
-            g1 = abs(_row(C, D, 0, r, x1, u1)) - cfg[CL_LIM + c]
+            g0 = abs(_row(C, D, 0, r, x0, u0)) - _clamp_level(c, x0, cfg, idx)[0]
+            g1 = abs(_row(C, D, 0, r, x1, u1)) - _clamp_level(c, x1, cfg, idx)[0]
             alpha = _earlier_crossing(alpha, g0, g1)
     for c in range(n_bl):
         b = 1 << (n_cl + n_sa + c)

@@ -211,6 +211,8 @@ def read_recording(path: str | os.PathLike, kind: str | None = None, motor_only:
             continue
         t = np.array([r[0] for r in lst])
         cols = {f: np.array([float(getattr(r[1], f)) for r in lst]) for f in _FIELDS.get(topic, ())}
+        for f in _TEXT_FIELDS.get(topic, ()):
+            cols[f] = np.array([str(getattr(r[1], f, '')) for r in lst], dtype=object)
         series[topic] = (t, cols)
     chunks = [(r[0], float(r[1].dt), np.asarray(r[1].samples, dtype=float)) for r in rows.get(TOPICS['test_input'], [])]
     return _assemble(series, chunks, scenario, doctor, kind, motor_only, str(path), sorted(rows))
@@ -224,8 +226,9 @@ def recording_from_graph(result: dict, scenario: dict | None = None, kind: str |
     series = {}
     for topic, d in result.items():
         if topic in MSG and topic != TOPICS['test_input']:
-            series[topic] = (np.asarray(d['t'], dtype=float),
-                             {f: np.asarray(d[f], dtype=float) for f in _FIELDS.get(topic, ()) if f in d})
+            cols = {f: np.asarray(d[f], dtype=float) for f in _FIELDS.get(topic, ()) if f in d}
+            cols.update({f: np.asarray(d[f], dtype=object) for f in _TEXT_FIELDS.get(topic, ()) if f in d})
+            series[topic] = (np.asarray(d['t'], dtype=float), cols)
     chunks = []
     ti = result.get(TOPICS['test_input'])
     if ti is not None:
@@ -234,12 +237,14 @@ def recording_from_graph(result: dict, scenario: dict | None = None, kind: str |
     return _assemble(series, chunks, scenario or {}, {}, kind, motor_only, 'graph runner', sorted(result))
 
 
+#: who produced the applied demand, and whether the drive was in a safe stop (the recording's own facts)
+_TEXT_FIELDS = {TOPICS['applied']: ('controller',)}
 _FIELDS = {
     TOPICS['measurement']: ('tacho_a', 'current_a', 'current_b'),
     TOPICS['encoder']: ('encoder_angle',),
     TOPICS['drive_state']: ('v_cmd',),
     TOPICS['reference']: ('position',),
-    TOPICS['applied']: ('demand',),
+    TOPICS['applied']: ('demand', 'safe_stop'),
     TOPICS['demand']: ('demand',),
     TOPICS['wind']: ('torque',),
 }
@@ -261,8 +266,10 @@ def _assemble(series: dict, chunks: list, scenario: dict, doctor: dict, kind: st
     t_ds, ds = get(TOPICS['drive_state'], 'v_cmd')
     t_ref, ref = get(TOPICS['reference'], 'position')
     t_app, app = get(TOPICS['applied'], 'demand')
+    applied_facts = series.get(TOPICS['applied'], (None, {}))[1]
     if t_app is None:
         t_app, app = get(TOPICS['demand'], 'demand')
+        applied_facts = {}
     # time origin: the test starts at the first controller tick (sim time 0 in a graph bag)
     starts = [x[0] for x in (t_enc, t_ref, t_app) if x is not None and len(x)]
     if chunks:
@@ -305,6 +312,15 @@ def _assemble(series: dict, chunks: list, scenario: dict, doctor: dict, kind: st
                             'theta_ref': f"{TOPICS['reference']}.position",
                             'demand': 'drive/applied_demand.demand'}[name]
     rec.t_tick = ticks
+    if ticks is not None and t_app is not None and ('controller' in applied_facts or 'safe_stop' in applied_facts):
+        ta, facts = _uniform_dedupe(t_app - t0, {k: v for k, v in applied_facts.items() if k in ('controller', 'safe_stop')})
+        j = np.clip(np.searchsorted(ta, ticks + 1e-6, side='right') - 1, 0, ta.size - 1)
+        if 'controller' in facts:
+            rec.meta['controllers'] = [str(c) for c in facts['controller'][j]]
+        if 'safe_stop' in facts:
+            n_ss = int(np.sum(np.asarray(facts['safe_stop'], dtype=float)[j] > 0.5))
+            if n_ss:
+                rec.meta['safe_stop_ticks'] = n_ss
     t_w, w = get(TOPICS['wind'], 'torque')
     if t_w is not None:        # a measured disturbance: replayed as recorded, held per sample
         rec.t_wind, cols = _uniform_dedupe(t_w - t0, w)

@@ -4,8 +4,14 @@ RECORDING is a bag of one of the seed's tests (motor-only or antenna velocity
 step, log sine sweep, single-sine test, PRBS, position step or ramp, or the
 bench's composite test) in the node graph's layout. The recorded inputs drive
 the model CONFIG; the doctor prints where the model and the recording
-differ, fits every candidate effect, ranks them on held-out data and writes
-DIR/diagnosis.json, DIR/model.yaml and DIR/report.html (see docs/doctor.md).
+differ, fits every form of every family of effects, ranks them on held-out
+data, adds effects while they explain more (forward selection), says what
+remains unexplained, and writes DIR/diagnosis.json, DIR/model.yaml and
+DIR/report.html (see docs/doctor.md).
+
+Verdicts: an effect family (the first effect found; every effect is in
+diagnosis.json "effects"), "none" (every signal at its noise floor) or
+"unexplained" (a mismatch the library does not explain).
 
 Exit status: 0 diagnosed (whatever the verdict), 2 bad input (the config does
 not parse, the recording lacks what its test needs, has gaps, time running
@@ -29,7 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', required=True, help='output directory')
     ap.add_argument('--test', default=None, help='test kind, when the bag does not say '
                     '(motor_velocity_step, velocity_step, log_sweep, sine, prbs, composite, position_step, position_ramp)')
-    ap.add_argument('--only', default=None, help='comma-separated candidates to try (default: all)')
+    ap.add_argument('--only', default=None, help='comma-separated families or family/form to try (default: all)')
+    ap.add_argument('--max-effects', type=int, default=3, help='effects found at most (forward selection; default 3)')
+    ap.add_argument('--jobs', type=int, default=None, help='candidate fits in parallel (default: the cores, at most 2)')
     ap.add_argument('--quiet', action='store_true', help='print the verdict only')
     args = ap.parse_args(argv)
 
@@ -45,19 +53,25 @@ def main(argv: list[str] | None = None) -> int:
     from gmrt_common.progress import Progress
     from .bagio import read_recording
     from .diagnose import diagnose
-    from .effects import CANDIDATES, library
+    from .effects import FAMILIES, library
     from .locate import summary_lines
     from .recording import RecordingError
     from .report import write_outputs
     cands = None
     if args.only:
         want = [c.strip() for c in args.only.split(',') if c.strip()]
-        bad = [c for c in want if c not in CANDIDATES]
+        keys = {c.key for c in library()}
+        bad = [c for c in want if c not in FAMILIES and c not in keys]
         if bad:
-            print(f"gmrt doctor: unknown candidate(s) {', '.join(bad)}; choose from {', '.join(CANDIDATES)}",
-                  file=sys.stderr)
+            print(f"gmrt doctor: unknown candidate(s) {', '.join(bad)}; choose families from {', '.join(FAMILIES)} "
+                  f"or family/form from {', '.join(sorted(keys))}", file=sys.stderr)
             return 2
-        cands = [c for c in library() if c.name in want]
+        cands = [c for c in library() if c.family in want or c.key in want]
+    if args.max_effects < 1:
+        print('gmrt doctor: --max-effects must be at least 1', file=sys.stderr)
+        return 2
+    import os
+    jobs = args.jobs if args.jobs is not None else max(1, min(2, os.cpu_count() or 1))
     try:
         rec = read_recording(args.recording, kind=args.test, motor_only=p.sim.load == 'motor_only')
     except RecordingError as exc:
@@ -65,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         with Progress('doctor', total=1.0) as bar:
-            d = diagnose(rec, p, progress=lambda f, note='': bar.update(f, note), candidates=cands)
+            d = diagnose(rec, p, progress=lambda f, note='': bar.update(f, note), candidates=cands, jobs=jobs,
+                         max_effects=args.max_effects)
     except RecordingError as exc:
         print(f'gmrt doctor: {exc}', file=sys.stderr)
         return 2
@@ -74,22 +89,31 @@ def main(argv: list[str] | None = None) -> int:
         print(f'recording: {args.recording} ({rec.kind} test, {rec.duration:.1f} s)')
         print('located:')
         print('\n'.join(summary_lines(d.located)))
-        print('hypotheses (best first):')
+        print('hypotheses against the nominal model (best form of each family first):')
         for h in d.hypotheses:
             if h.status != 'fitted':
-                print(f'  {h.effect:24s} {h.status.replace("_", " ")}: {h.notes[0] if h.notes else ""}')
+                print(f'  {h.key:40s} {h.status.replace("_", " ")}: {h.notes[0] if h.notes else ""}')
                 continue
-            prm = ', '.join(f'{k}={v:.4g}' + (f'+-{h.sd[k]:.2g}' if isinstance(h.sd.get(k), float)
-                                              and math.isfinite(h.sd[k]) and h.sd[k] > 0 else '')
-                            for k, v in h.params.items())
-            flag = ('significant' if h.significant else 'not significant') + \
-                   ('' if h.identifiable else ', unidentifiable')
-            print(f'  {h.effect:24s} score {h.score:7.4f}  held-out NRMSE {h.heldout_nrmse_before:.4g} -> '
-                  f'{h.heldout_nrmse_after:.4g}  ({flag})  {prm}')
+            flag = ('claimable' if h.claimable else 'significant' if h.significant else 'not significant') + \
+                   ('' if h.identifiable else ', unidentifiable') + ('' if h.plausible else ', implausible') + \
+                   ('' if h.material else ', immaterial')
+            print(f'  {h.key:40s} held-out gain {100 * h.gain:6.2f} %  NRMSE {h.heldout_nrmse_before:.4g} -> '
+                  f'{h.heldout_nrmse_after:.4g}  ({flag})  {_params(h.params, h.sd)}')
+        for e in d.effects:
+            print(f'effect: {e.hypothesis.effect} ({e.hypothesis.form}, at {e.hypothesis.acts_at}): '
+                  f'{_params(e.params, e.sd)}; explains {100 * e.share:.0f} % of the mismatch')
+        if d.remainder.get('note'):
+            print(f"remainder: {d.remainder['note']}")
     print(f'verdict: {d.verdict}  ({d.seconds:.1f} s, {d.n_sims} simulations)')
     if not args.quiet:
         print(f"wrote {files['diagnosis']}, {files['model']}, {files['report']}")
     return 0
+
+
+def _params(params: dict, sd: dict) -> str:
+    return ', '.join(f'{k}={v:.4g}' + (f'+-{sd[k]:.2g}' if isinstance(sd.get(k), float)
+                                      and math.isfinite(sd[k]) and sd[k] > 0 else '')
+                     for k, v in params.items())
 
 
 if __name__ == '__main__':

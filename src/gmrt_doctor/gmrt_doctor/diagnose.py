@@ -1,20 +1,77 @@
-"""The doctor's pipeline: recording + model -> located mismatch, ranked hypotheses, verdict."""
+"""The doctor's pipeline: recording + model -> located mismatch, effects found, what remains, a verdict.
+
+1. Replay the recording's inputs through the nominal model; estimate the
+   nuisances (noise floors, the DAQ's channel skews and edges, the dish's
+   start inside its first encoder count); locate the mismatch.
+2. Fit every form of every family on the training blocks, score them on the
+   held-out blocks against the nominal model, and pick one (:mod:`.score`).
+3. Forward selection: with the effects found so far in the model, fit the
+   other families on top; add the best while it is claimable and explains a
+   material share more (the held-out stopping rule); then refit all the
+   effects found jointly.
+4. The open set: the final model's residual against the floor, channel by
+   channel. The verdict is
+
+   * ``none``: the nominal model's residual is at its noise floor in every
+     channel;
+   * ``unexplained``: there is a mismatch, and no effect of the library
+     explains enough of it (less than EXPLAINED_MIN of the excess residual);
+     what remains is described (where, in which band and regime);
+   * otherwise the family of the first effect found; ``effects`` lists every
+     effect with its share, and ``remainder`` what is left above the floor.
+"""
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 from gmrt_common.axis_params import AxisParams
 
 from .effects import Candidate, library
-from .fit import FitResult, fit_candidate
-from .locate import locate, noise_floors
+from .fit import FitResult, fit_candidate, probe_candidate
+from .locate import locate, mains_lines, noise_floors
 from .objective import Objective, Split
 from .recording import Recording, RecordingError
 from .replay import Prediction, Replayer, SimCache, resolve
-from .score import Hypothesis, rank
+from .score import Hypothesis, pick, score_fits
+from .stack import Joint
 
-__all__ = ['Diagnosis', 'diagnose']
+__all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE']
+
+#: least share of the nominal model's excess held-out residual the effects must explain for a verdict
+EXPLAINED_MIN = 0.5
+#: least share of the *remaining* excess residual an added effect must explain (forward selection)
+NEXT_SHARE = 0.2
+#: families carried into the next round of forward selection (by their gain in the first round)
+NEXT_FAMILIES = 4
+#: forms refined after the coarse grids (the rest are screened out): at most, and at least this
+#: share of the best grid improvement
+REFINE_MAX = 8
+REFINE_SHARE = 0.1
+
+
+@dataclasses.dataclass
+class Effect:
+    """One effect in the final model."""
+
+    hypothesis: Hypothesis            # as it was picked (its round's fit)
+    candidate: Candidate
+    values: dict                      # internal values, after the joint refit
+    params: dict                      # physical values, after the joint refit
+    sd: dict
+    share: float                      # share of the nominal model's excess it explains (in selection order)
+
+    @property
+    def units(self) -> dict:
+        return self.hypothesis.units
+
+    def as_json(self) -> dict:
+        h = self.hypothesis
+        return {'effect': h.effect, 'form': h.form, 'acts_at': h.acts_at, 'params': self.params,
+                'uncertainty': self.sd, 'units': h.units, 'explained_share': self.share,
+                'alternative_forms': h.alternative_forms, 'indistinguishable_from': h.indistinguishable,
+                'description': self.candidate.doc}
 
 
 @dataclasses.dataclass
@@ -31,19 +88,33 @@ class Diagnosis:
     notes: list[str]
     seconds: float
     n_sims: int
+    effects: list[Effect] = dataclasses.field(default_factory=list)
+    final: FitResult | None = None            # the model with every effect found
+    remainder: dict = dataclasses.field(default_factory=dict)
+    nuisance: dict = dataclasses.field(default_factory=dict)
+    rounds: list = dataclasses.field(default_factory=list)
 
     @property
     def best(self) -> Hypothesis | None:
-        for h in self.hypotheses:
-            if h.effect == self.verdict:
-                return h
-        return None
+        return self.effects[0].hypothesis if self.effects else None
+
+    @property
+    def confident(self) -> bool:
+        """An effect named, and nothing material left above the floor."""
+        return bool(self.effects) and self.verdict not in ('none', 'unexplained') and \
+            not self.remainder.get('mismatched_signals')
 
     def as_json(self) -> dict:
         best = self.best
-        return {'verdict': self.verdict, 'located': self.located,
+        return {'verdict': self.verdict,
+                'effects': [e.as_json() for e in self.effects],
+                'explained_share': self.remainder.get('explained_share', 0.0 if self.verdict != 'none' else 1.0),
+                'remainder': self.remainder,
+                'located': self.located,
                 'hypotheses': [h.as_json() for h in self.hypotheses],
+                'rounds': self.rounds,
                 'indistinguishable_from': list(best.indistinguishable) if best is not None else [],
+                'nuisance': self.nuisance,
                 'replay': self.notes, 'seconds': self.seconds, 'simulations': self.n_sims}
 
 
@@ -53,12 +124,20 @@ def _check_compatible(rec: Recording, p: AxisParams) -> None:
                              "sim.load = antenna; use a motor-test config such as config/seed/motor_test.yaml")
 
 
+class _Work:
+    """What the fits of one round share (inherited by forked workers, never pickled)."""
+
+    def __init__(self, p, rp, obj, base):
+        self.p, self.rp, self.obj, self.base = p, rp, obj, base
+
+
 def diagnose(rec: Recording, config: AxisParams, progress=None,
-             candidates: list[Candidate] | None = None, jobs: int = 1) -> Diagnosis:
+             candidates: list[Candidate] | None = None, jobs: int = 1, max_effects: int = 3) -> Diagnosis:
     """Run the doctor on a validated recording with the user's parameter set `config`.
 
     `progress(fraction, note)` is called along the way; `jobs` > 1 fits the
-    candidates in that many forked worker processes.
+    candidates in that many forked worker processes; `max_effects` bounds the
+    forward selection (1: the single best effect only).
     """
     t0 = time.monotonic()
     tick = progress or (lambda frac, note='': None)
@@ -75,44 +154,155 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     rp = Replayer(rec, p, cache)
     tick(0.0, 'replaying the nominal model')
     nominal = rp.run(p)
-    sigma = noise_floors(rec, nominal)
+    lines = mains_lines(rec, nominal)
+    sigma = noise_floors(rec, nominal, lines)
     split = Split(rec)
-    obj = Objective(rec, sigma, split)
+    obj = Objective(rec, sigma, split, lines)
+    edges = obj.set_edges(nominal)
     if rec.loop == 'position':
         rp.fit_theta0(p, lambda pred: obj.cost(pred, 'train'))
         nominal = rp.run(p)
-        sigma = noise_floors(rec, nominal)
-        obj = Objective(rec, sigma, split)
+        lines = mains_lines(rec, nominal)
+        sigma = noise_floors(rec, nominal, lines)
+        obj = Objective(rec, sigma, split, lines)
+        edges = obj.set_edges(nominal)
+    nuisance = {'noise_floor': sigma, 'edge_samples': edges,
+                'mains': {n: {'f_hz': m.f, 'harmonics': list(m.harmonics)} for n, m in lines.items()}}
+    if rec.loop == 'position':
+        nuisance['theta0_rad'] = rp.theta0
     located, plot = locate(rec, nominal, sigma, obj)
     tick(0.05, 'located')
     cands = library() if candidates is None else candidates
-    fits: list[FitResult] = []
-    if jobs > 1 and len(cands) > 1 and _can_fork():
-        fits = _fit_parallel(cands, p, rp, obj, nominal, jobs, tick)
-    else:
-        share = 0.9 / max(len(cands), 1)
-        for i, c in enumerate(cands):
-            base = 0.05 + i * share
+    excess0 = max(obj.cost(nominal, 'heldout') - obj.n['heldout'], 1e-9)
+    share_budget = 0.55 if max_effects > 1 else 0.9
 
-            def sub(frac, base=base, name=c.name):
-                tick(base + share * min(max(frac, 0.0), 1.0), name)
+    # ---- round 1: every form against the nominal model
+    fits = _fit_all(cands, _Work(p, rp, obj, nominal), jobs,
+                    lambda f, note: tick(0.05 + share_budget * f, note))
+    hyps, chosen = pick(score_fits(fits, nominal, obj, located, excess0), obj)
+    rounds = [{'base': 'nominal', 'picked': chosen.key if chosen else None,
+               'ranking': [h.key for h in hyps if h.status == 'fitted'][:8]}]
+    located_any = bool(located.get('mismatched_signals'))
+    found: list[tuple[Candidate, dict, Hypothesis]] = []
+    if chosen is not None and not located_any:
+        chosen.notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
+                            'so there is no mismatch to explain')
+        chosen = None
+    if chosen is not None:
+        found.append((_cand(cands, chosen), dict(chosen.fit.values), chosen))
+    current = chosen.fit if chosen is not None else None
 
-            fits.append(fit_candidate(c, p, rp, obj, nominal, progress=sub))
-    tick(0.95, 'scoring')
-    hyps, verdict = rank(fits, nominal, obj, located)
+    # ---- forward selection
+    order = [h.effect for h in hyps if h.status == 'fitted' and (h.significant or h.gain >= 0.01)]
+    while found and len(found) < max_effects:
+        have = {c.family for c, _, _ in found}
+        nxt = [f for f in dict.fromkeys(order) if f not in have][:NEXT_FAMILIES]
+        stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
+                         [False] * len(found) + [True], rec)
+                   for c2 in cands if c2.family in nxt and not (c2.measurement_only and c2.family in have)]
+        if not stacked:
+            break
+        frac0 = 0.05 + share_budget + 0.3 * (len(found) - 1) / max(max_effects - 1, 1)
+        fits_k = _fit_all(stacked, _Work(p, rp, obj, current.pred), jobs,
+                          lambda f, note: tick(frac0 + 0.3 / max(max_effects - 1, 1) * f, note))
+        for f, s in zip(fits_k, stacked):          # a stacked fit is judged as its new member
+            f.name, f.form, f.acts_at = s.members[-1].family, s.members[-1].form, s.members[-1].acts_at
+            f.key = s.members[-1].key
+        hk, ck = pick(score_fits(fits_k, current.pred, obj, located, excess0), obj, exclude=have)
+        rounds.append({'base': '+'.join(c.key for c, _, _ in found), 'picked': ck.key if ck else None,
+                       'ranking': [h.key for h in hk if h.status == 'fitted'][:8]})
+        remaining = max(obj.cost(current.pred, 'heldout') - obj.n['heldout'], 1e-9)
+        more = ck.share * excess0 / remaining if ck is not None else 0.0
+        if ck is None or more < NEXT_SHARE:
+            if ck is not None:
+                rounds[-1]['stopped'] = (f'{ck.key} explains only {100 * more:.1f} % of what remains '
+                                         f'(needs {100 * NEXT_SHARE:.0f} %)')
+            break
+        s = next(s for s in stacked if s.members[-1].key == ck.key)
+        vals = s.member_values(ck.fit.values)
+        found = [(c, v, h) for (c, _, h), v in zip(found, vals[:-1])] + [(s.members[-1], vals[-1], ck)]
+        current = ck.fit
+
+    # ---- joint refit of every effect found
+    final = current
+    if len(found) > 1:
+        tick(0.93, 'joint refit')
+        joint = Joint([c for c, _, _ in found], [v for _, v, _ in found], [True] * len(found), rec)
+        start = {f'{i}.{k}': x for i, (_, v, _) in enumerate(found) for k, x in v.items()}
+        jf = fit_candidate(joint, p, rp, obj, nominal, start=start)
+        if jf.status == 'fitted' and jf.cost_train < current.cost_train:
+            final = jf
+            vals = joint.member_values(jf.values)
+            found = [(c, v, h) for (c, _, h), v in zip(found, vals)]
+    effects = _effects(found, final, p)
+    skews: dict = {}
+    obj.rho(final.pred if final is not None else nominal, skews)
+    nuisance['skew_s'] = skews
+    tick(0.97, 'what remains')
+    verdict, remainder = _verdict(rec, obj, nominal, final, effects, located, excess0)
     tick(1.0, 'done')
-    n_sims = cache.runs + sum(f.n_sims for f in fits if getattr(f, '_remote', False))
     return Diagnosis(verdict=verdict, located=located, hypotheses=hyps, recording=rec, config=config,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
-                     seconds=time.monotonic() - t0, n_sims=n_sims)
+                     seconds=time.monotonic() - t0, n_sims=cache.runs + _REMOTE_SIMS.pop('n', 0),
+                     effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
 
 
-# ------------------------------------------------------------------ parallel fits
-#: the work of one diagnosis, inherited by forked workers (never pickled)
+def _cand(cands: list[Candidate], h: Hypothesis) -> Candidate:
+    return next(c for c in cands if c.key == h.key)
+
+
+def _effects(found, final: FitResult | None, p: AxisParams) -> list[Effect]:
+    out = []
+    q = p
+    for i, (c, v, h) in enumerate(found):
+        params = c.report(q, v)
+        params.update(c.report_run(q, v, final.pred if final is not None else None))
+        sd = dict(h.sd)
+        if final is not None and final.sd and len(found) > 1:
+            sd = {k.split('.', 1)[1]: x for k, x in final.sd.items() if k.startswith(f'{i}.')} or sd
+        out.append(Effect(hypothesis=h, candidate=c, values=v, params=params, sd=sd, share=h.share))
+        q = c.apply(q, v)
+    return out
+
+
+def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, effects, located, excess0):
+    """The verdict and what remains above the floor after the effects found."""
+    located_any = bool(located.get('mismatched_signals'))
+    if not located_any:
+        return 'none', {'explained_share': 1.0, 'mismatched_signals': [],
+                        'note': 'every signal of the nominal model is at its noise floor'}
+    pred = final.pred if final is not None else nominal
+    J = obj.cost(pred, 'heldout')
+    share = 0.0 if final is None else max(0.0, min(1.0, (obj.cost(nominal, 'heldout') - J) / excess0))
+    rem, _ = locate(rec, pred, obj.sigma, obj)
+    remainder = {'explained_share': share, 'mismatched_signals': rem['mismatched_signals'],
+                 'signals': {n: {k: s[k] for k in ('excess', 'nrmse', 'mismatch')} for n, s in rem['signals'].items()},
+                 'windows': rem['windows'][:5], 'bands': {n: b[:3] for n, b in rem['bands'].items() if b},
+                 'regime': (rem.get('regimes') or {}).get('dominant')}
+    if not effects:
+        remainder['note'] = ('no effect of the library explains the mismatch: it is outside the model\'s '
+                             'physics as the library knows it')
+        return 'unexplained', remainder
+    if share < EXPLAINED_MIN:
+        remainder['note'] = (f'the effects found explain only {100 * share:.0f} % of the mismatch '
+                             f'(a verdict needs {100 * EXPLAINED_MIN:.0f} %): the rest is outside the library')
+        return 'unexplained', remainder
+    if rem['mismatched_signals']:
+        remainder['note'] = (f'{100 * share:.0f} % of the mismatch explained; '
+                             f'{", ".join(rem["mismatched_signals"])} still above the noise floor')
+    return effects[0].hypothesis.effect, remainder
+
+
+# ------------------------------------------------------------------ fitting many candidates
+#: least improvement of the training cost (noise units) on the coarse grid worth refining
+EXCITE_REFINE = 10.0
+#: simulations run in forked workers (they are not in the parent's cache count)
+_REMOTE_SIMS: dict = {}
+#: the round's work, inherited by forked workers (never pickled)
 _WORK: dict = {}
-#: rough relative cost per candidate, to hand the longest out first
+#: rough relative cost per family, to hand the longest out first
 _COST = {'inertia': 5, 'stiffness': 5, 'coulomb_friction': 4, 'backlash': 4, 'delay': 3, 'motor_resistance': 3,
-         'torque_constant': 3, 'current_loop_bandwidth': 3, 'current_saturation': 2, 'quantization': 2}
+         'torque_constant': 3, 'current_loop_bandwidth': 4, 'current_saturation': 2, 'quantization': 2}
 
 
 def _can_fork() -> bool:
@@ -123,23 +313,70 @@ def _can_fork() -> bool:
 def _fit_one(i: int):
     from .threads import single_threaded_blas
     single_threaded_blas()
-    w = _WORK
-    c = w['cands'][i]
-    f = fit_candidate(c, w['p'], w['rp'], w['obj'], w['nominal'])
-    f._remote = True
-    return i, f
+    w = _WORK['w']
+    c = _WORK['cands'][i]
+    pr = _WORK['probes'][i] if _WORK.get('probes') else None
+    if _WORK['stage'] == 'probe':
+        f = probe_candidate(c, w.p, w.rp, w.obj, w.base)
+    else:
+        f = fit_candidate(c, w.p, w.rp, w.obj, w.base, probe=pr)
+    return i, f, w.rp.cache.runs
 
 
-def _fit_parallel(cands, p, rp, obj, nominal, jobs, tick):
-    import multiprocessing as mp
-    _WORK.update(cands=cands, p=p, rp=rp, obj=obj, nominal=nominal)
-    order = sorted(range(len(cands)), key=lambda i: -_COST.get(cands[i].name, 1))
-    out: list = [None] * len(cands)
-    try:
-        with mp.get_context('fork').Pool(min(jobs, len(cands))) as pool:
-            for k, (i, f) in enumerate(pool.imap_unordered(_fit_one, order)):
-                out[i] = f
-                tick(0.05 + 0.9 * (k + 1) / len(cands), f.name)
-    finally:
-        _WORK.clear()
+def _family_cost(c: Candidate) -> float:
+    fam = c.members[-1].family if isinstance(c, Joint) else c.family
+    meas = c.measurement_only
+    return 0.2 if meas else _COST.get(fam, 2) * (1 + 0.3 * (c.k - 1))
+
+
+def _map(stage: str, cands: list[Candidate], w: _Work, jobs: int, tick, probes=None) -> list[FitResult]:
+    """Probe or fit every candidate (in `jobs` forked workers when there are several)."""
+    if jobs > 1 and len(cands) > 1 and _can_fork():
+        import multiprocessing as mp
+        _WORK.update(cands=cands, w=w, stage=stage, probes=probes)
+        order = sorted(range(len(cands)), key=lambda i: -_family_cost(cands[i]))
+        out: list = [None] * len(cands)
+        try:
+            with mp.get_context('fork').Pool(min(jobs, len(cands))) as pool:
+                for k, (i, f, runs) in enumerate(pool.imap_unordered(_fit_one, order)):
+                    out[i] = f
+                    _REMOTE_SIMS['n'] = _REMOTE_SIMS.get('n', 0) + (f.n_sims if stage == 'probe' else
+                                                                    f.n_sims - (probes[i].n_sims if probes else 0))
+                    tick((k + 1) / len(cands), f.name)
+        finally:
+            _WORK.clear()
+        return out
+    out = []
+    for i, c in enumerate(cands):
+        def sub(frac, i=i, c=c):
+            tick((i + min(max(frac, 0.0), 1.0)) / len(cands), c.family)
+        if stage == 'probe':
+            out.append(probe_candidate(c, w.p, w.rp, w.obj, w.base, progress=sub))
+        else:
+            out.append(fit_candidate(c, w.p, w.rp, w.obj, w.base, progress=sub, probe=probes[i] if probes else None))
+    return out
+
+
+def _fit_all(cands: list[Candidate], w: _Work, jobs: int, tick) -> list[FitResult]:
+    """Coarse grids of every candidate, then the full fit of the promising ones; the others are
+    reported as screened out (their best grid point, never claimed)."""
+    probes = _map('probe', cands, w, jobs, lambda f, note: tick(0.4 * f, note))
+    c_base = w.obj.cost(w.base, 'train')
+    gains = [c_base - pr.cost_train if pr.status == 'probed' else -math.inf for pr in probes]
+    best = max(gains) if gains else -math.inf
+    ranked = sorted(range(len(cands)), key=lambda i: -gains[i])
+    refine = [i for i in ranked[:REFINE_MAX]
+              if gains[i] > 0.0 and gains[i] >= REFINE_SHARE * best and gains[i] >= EXCITE_REFINE]
+    fitted = _map('fit', [cands[i] for i in refine], w, jobs, lambda f, note: tick(0.4 + 0.6 * f, note),
+                  probes=[probes[i] for i in refine])
+    out = list(probes)
+    for i, f in zip(refine, fitted):
+        out[i] = f
+    for i, pr in enumerate(out):
+        if pr.status == 'probed':
+            pr.status = 'screened'
+            pr.identifiable = False
+            pr.reason = (f'screened out on its coarse grid: its best point lowers the training cost by '
+                         f'{gains[i]:.4g} noise units ({100 * gains[i] / max(c_base, 1e-9):.2f} %); '
+                         f'the forms refined lower it by at least {min([gains[j] for j in refine] or [best]):.4g}')
     return out

@@ -46,7 +46,7 @@ from .effects import Candidate, Quantization
 from .objective import Objective
 from .replay import Prediction, Replayer
 
-__all__ = ['FitResult', 'fit_candidate', 'corr_time', 'EXCITE_MIN']
+__all__ = ['FitResult', 'fit_candidate', 'probe_candidate', 'predict', 'corr_time', 'EXCITE_MIN']
 
 #: least change of the prediction (sum of (delta / sigma)^2) that counts as excited
 EXCITE_MIN = 25.0
@@ -56,7 +56,7 @@ FD_STEP = 2e-3          # forward-difference step in normalised coordinates
 @dataclasses.dataclass
 class FitResult:
     name: str
-    status: str                    # 'fitted', 'not_applicable', 'not_excited', 'failed'
+    status: str                    # 'fitted', 'screened' (coarse grid only), 'probed', 'not_applicable', 'not_excited'
     reason: str = ''
     k: int = 0
     values: dict = dataclasses.field(default_factory=dict)     # internal
@@ -77,6 +77,10 @@ class FitResult:
     immaterial: str | None = None                              # why the fitted effect is too small to be a finding
     n_sims: int = 0
     seconds: float = 0.0
+    key: str = ''                                              # family/form
+    form: str = ''
+    acts_at: str = ''
+    implausible: str | None = None                             # why the fitted hardware cannot exist
 
 
 def corr_time(rho: dict[str, np.ndarray], names, max_lag: int = 400) -> float:
@@ -120,20 +124,28 @@ class _Evaluator:
             return hit
         full = dict(self.cand.nominal(self.p))
         full.update(v)
-        full = {q.name: full[q.name] for q in self.params}
+        full = {**full, **{q.name: full[q.name] for q in self.params}}
         try:
             q = self.cand.apply(self.p, full)
+            extras = self.cand.inputs(self.p, full)
         except (ParamError, ValueError):
             out = (None, None, math.inf, None)
             self.memo[k] = out
             return out
-        pred = self.rp.run(q)
+        pred = predict(self.rp, self.cand, q, full, extras)
         self.n += 1
         rho = self.obj.rho(pred)
         c = self.obj.cost(pred, 'train', rho)
         out = (pred, rho, c, q)
         self.memo[k] = out
         return out
+
+
+def predict(rp: Replayer, cand: Candidate, q: AxisParams, values: dict, extras: dict | None = None) -> Prediction:
+    """The replay of model `q` (the candidate applied) as the DAQ reads it (the candidate's `measure`)."""
+    pred = rp.run(q, extras=extras or None)
+    analog = cand.measure(pred.analog, values)
+    return pred if analog is pred.analog else dataclasses.replace(pred, analog=analog)
 
 
 def _excitation(obj: Objective, a: Prediction, b: Prediction) -> float:
@@ -150,26 +162,35 @@ def _excitation(obj: Objective, a: Prediction, b: Prediction) -> float:
     return tot
 
 
-def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, nominal: Prediction,
-                  progress=None) -> FitResult:
-    """Fit `cand` to the recording behind `rp` / `obj`; `p` is the (resolved) nominal parameter set."""
+def _start(cand: Candidate, p: AxisParams, rec) -> tuple[tuple, dict, FitResult]:
+    params = cand.params_for(rec)
+    res = FitResult(cand.name, 'fitted', k=len(params), units=cand.units())
+    res.key, res.form, res.acts_at = cand.key, cand.form, cand.acts_at
+    nominal_v = {q.name: cand.nominal(p)[q.name] for q in params}
+    nominal_v = {q.name: (q.clip(v) if q.scale != 'int' else v) for q, v in zip(params, nominal_v.values())}
+    return params, nominal_v, res
+
+
+def probe_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, nominal: Prediction,
+                    progress=None, start: dict | None = None) -> FitResult:
+    """The coarse grid of `cand` (status 'probed'), or why it cannot be fitted ('not_applicable',
+    'not_excited'). The grid's costs (training blocks) let the pipeline refine only the forms
+    that improve on the base model (``fit_candidate(..., probe=...)``)."""
     t0 = time.monotonic()
     rec = rp.rec
     why = cand.applicable(p, rec)
-    units = cand.units()
     if why:
-        return FitResult(cand.name, 'not_applicable', why, units=units)
-    params = cand.params_for(rec) if isinstance(cand, Quantization) else cand.params
+        r = FitResult(cand.name, 'not_applicable', why, units=cand.units())
+        r.key, r.form, r.acts_at = cand.key, cand.form, cand.acts_at
+        return r
+    params, nominal_v, res = _start(cand, p, rec)
     ev = _Evaluator(cand, p, rp, obj, params)
-    res = FitResult(cand.name, 'fitted', k=len(params), units=units)
-    nominal_v = {q.name: cand.nominal(p)[q.name] for q in params}
-    nominal_v = {q.name: (q.clip(v) if q.scale != 'int' else v) for q, v in zip(params, nominal_v.values())}
     tick = progress or (lambda frac: None)
-
-    # ---- coarse grid (also the excitation probe)
     pts = [dict(g) for g in cand.grid(p)]
     if isinstance(cand, Quantization) and len(params) > 1:
         pts = [{**g, 'dac_bits': nominal_v['dac_bits']} for g in pts]
+    if start is not None:                       # a joint refit starts where the stages left it
+        pts = [dict(start)] + pts
     grid = []
     exc = 0.0
     for i, g in enumerate(pts):
@@ -177,17 +198,42 @@ def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, 
         grid.append((g, c))
         if pred is not None:
             exc = max(exc, _excitation(obj, pred, nominal))
-        tick(0.5 * (i + 1) / len(pts))
+        tick((i + 1) / len(pts))
     res.grid = grid
     res.excitation = exc
+    res.status = 'probed'
     if exc < EXCITE_MIN:
         res.status = 'not_excited'
-        res.reason = (f'this recording cannot excite {cand.name}: over its plausible range the prediction '
-                      f'moves by {math.sqrt(exc):.2g} noise units (needs {cand.excites})')
+        res.reason = (f'this recording cannot excite {cand.name} ({cand.form}): over its plausible range the '
+                      f'prediction moves by {math.sqrt(exc):.2g} noise units (needs {cand.excites})')
         res.identifiable = False
-        res.n_sims, res.seconds = ev.n, time.monotonic() - t0
-        return res
+    else:
+        gv, gc = min(grid, key=lambda x: x[1])
+        res.values = {k: float(v) for k, v in gv.items()}
+        res.cost_train = gc
+    res.n_sims, res.seconds = ev.n, time.monotonic() - t0
+    return res
 
+
+def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, nominal: Prediction,
+                  progress=None, start: dict | None = None, probe: FitResult | None = None) -> FitResult:
+    """Fit `cand` to the recording behind `rp` / `obj`; `p` is the (resolved) nominal parameter set and
+    `nominal` its prediction (the model the candidate must beat); `start`: an extra starting point;
+    `probe`: its coarse grid, already evaluated (:func:`probe_candidate`)."""
+    t0 = time.monotonic()
+    rec = rp.rec
+    tick = progress or (lambda frac: None)
+    given = probe is not None
+    if probe is None:
+        probe = probe_candidate(cand, p, rp, obj, nominal, lambda f: tick(0.5 * f), start)
+    if probe.status in ('not_applicable', 'not_excited'):
+        return probe
+    params, nominal_v, res = _start(cand, p, rec)
+    ev = _Evaluator(cand, p, rp, obj, params)
+    grid = list(probe.grid)
+    res.grid = grid
+    res.excitation = probe.excitation
+    n_probe = probe.n_sims
     c_nom = obj.cost(nominal, 'train')
     if cand.method == 'grid':
         best_v, best_c = _grid_search(cand, params, ev, grid, nominal_v)
@@ -225,14 +271,16 @@ def fit_candidate(cand: Candidate, p: AxisParams, rp: Replayer, obj: Objective, 
     res.p_fit, res.pred, res.rho, res.cost_train = q, pred, rho, c
     res.tau = corr_time(rho, [n for n in obj.names if n in rec.analog] or obj.names)
     res.params = cand.report(p, best_v)
+    res.params.update(cand.report_run(p, best_v, pred))
     res.primary = cand.primary(p, best_v)
     res.immaterial = cand.material(p, best_v)
+    res.implausible = None if res.at_nominal else cand.plausible(p, best_v)
     if res.at_nominal:
         res.sd = {name: math.nan for name in res.params}
     else:
         _uncertainty(cand, params, p, ev, res, obj)
     tick(1.0)
-    res.n_sims, res.seconds = ev.n, time.monotonic() - t0
+    res.n_sims, res.seconds = ev.n + n_probe, time.monotonic() - t0 + (probe.seconds if given else 0.0)
     return res
 
 

@@ -30,11 +30,12 @@ from gmrt_position_loop.quantizers import encoder_lsb
 from gmrt_velocity_loop.current_loop import v_cmd_limit
 from gmrt_velocity_loop.current_loop import dc_gain
 
+from . import mains
 from .objective import Objective
 from .recording import UNITS, Recording
 from .replay import Prediction
 
-__all__ = ['noise_floors', 'locate', 'regimes', 'summary_lines']
+__all__ = ['noise_floors', 'mains_lines', 'locate', 'regimes', 'summary_lines']
 
 WINDOW_S = 0.2
 REVERSAL_S = 0.15
@@ -49,12 +50,24 @@ def _mad(x: np.ndarray) -> float:
     return 1.4826 * float(np.median(np.abs(x - np.median(x))))
 
 
-def noise_floors(rec: Recording, nominal: Prediction) -> dict[str, float]:
-    """Noise floor (1 sigma, signal units) of every measured signal."""
+def mains_lines(rec: Recording, nominal: Prediction) -> dict:
+    """The mains pick-up of each analog channel, from the nominal model's residual (:mod:`.mains`)."""
+    out = {}
+    for name, y in rec.analog.items():
+        m = mains.estimate(rec.times(name), y - nominal.analog[name])
+        if m is not None:
+            out[name] = m
+    return out
+
+
+def noise_floors(rec: Recording, nominal: Prediction, lines: dict | None = None) -> dict[str, float]:
+    """Noise floor (1 sigma, signal units) of every measured signal (`lines`: mains pick-up, removed first)."""
     p = nominal.params
     out = {}
     for name, y in rec.analog.items():
         r = y - nominal.analog[name]
+        if lines and name in lines:
+            r = lines[name].remove(r, np.ones(r.size, bool))
         s = _mad(np.diff(r, 2)) / math.sqrt(6.0)
         dev = float(np.sqrt(np.mean((y - np.mean(y)) ** 2)))
         out[name] = max(s, FIDELITY * dev, 1e-12)
@@ -187,15 +200,16 @@ def locate(rec: Recording, nominal: Prediction, sigma: dict[str, float], obj: Ob
     bands = {}
     spectra = {}
     for name in obj.names:
-        r2 = rho[name] ** 2
-        resid = rho[name] * sigma[name]
+        live = obj.mask[name]['all']
+        r2 = rho[name][live] ** 2
+        resid = rho[name][live] * sigma[name]
         excess = float(math.sqrt(np.mean(r2)))
         std = float(np.std(y[name])) or 1.0
         sig[name] = {'unit': UNITS.get(name, ''), 'noise_floor': sigma[name],
                      'rms_residual': float(np.sqrt(np.mean(resid ** 2))),
                      'excess': excess, 'nrmse': float(np.sqrt(np.mean(resid ** 2)) / std),
                      'mismatch': bool(np.mean(r2) > 1.5 + 5.0 * math.sqrt(2.0 / r2.size))}
-        t = rec.times(name)
+        t = rec.times(name)[live]
         windows += _windows(t, r2, name, 10 if name in ('encoder', 'demand') else 5)
         fs = 1.0 / float(np.median(np.diff(t)))
         b, spec = _bands(resid, sigma[name], fs)

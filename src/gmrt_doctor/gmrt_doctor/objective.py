@@ -15,6 +15,21 @@ The encoder's sub-count offset at t = 0 is unknown (the first reading only
 says which count the dish was in): for velocity-loop tests, where the
 encoder is not in a loop, it is a nuisance parameter chosen for every
 prediction alike (on the training ticks), so that no candidate gains by it.
+
+The DAQ's own facts are nuisances too, estimated rather than assumed:
+
+* **channel skew**: each analog channel may be sampled a fraction of a
+  sample away from the instants the replay assumes (a multiplexed DAQ, a
+  test input read at the start or the end of its sample). Every prediction
+  is compared after shifting each channel by the time (within one sample
+  period) that fits it best on the training blocks;
+* **mains pick-up**: a line at 50 (or 60) Hz and its harmonics, found in the
+  nominal residual (:mod:`.mains`), is projected out of every residual;
+* **edges**: where the model's signal jumps within one sample (cmd A at a
+  step of the test input or at a DAC update), which side of the jump a
+  sample shows depends on where inside the sample period the edge fell:
+  those samples carry that uncertainty (jump^2 / 4 added to their variance),
+  for every candidate alike.
 """
 from __future__ import annotations
 
@@ -53,15 +68,27 @@ class Split:
 class Objective:
     """Noise-weighted residuals of predictions against one recording."""
 
-    def __init__(self, rec: Recording, sigma: dict[str, float], split: Split):
+    #: largest channel skew searched, in sample periods of the channel
+    MAX_SKEW = 1.0
+
+    def __init__(self, rec: Recording, sigma: dict[str, float], split: Split, lines: dict | None = None):
         self.rec = rec
+        #: mains pick-up per analog channel (:mod:`.mains`), projected out of every residual
+        self.lines = dict(lines or {})
         self.split = split
         self.y = rec.measured()
         self.names = [n for n in self.y if n in sigma]
         self.sigma = {n: float(sigma[n]) for n in self.names}
+        #: per-sample weights 1 / sigma_eff (edges carry their timing uncertainty), see set_edges
+        self.w = {n: np.full(self.y[n].size, 1.0 / self.sigma[n]) for n in self.names}
+        self.skew_on = True
+        self.t = {n: np.asarray(rec.times(n), dtype=float) for n in self.names}
         self.ids = {n: split.for_signal(n) for n in self.names}
-        self.mask = {n: {'train': ~split.heldout(self.ids[n]), 'heldout': split.heldout(self.ids[n]),
-                         'all': np.ones(self.ids[n].size, bool)} for n in self.names}
+        # a sample stamped at (or before) t = 0 is the state before the test began (a graph bag's
+        # first measurement precedes the drive's first current): it is not compared
+        live = {n: self.t[n] > 1e-9 for n in self.names}
+        self.mask = {n: {'train': ~split.heldout(self.ids[n]) & live[n], 'heldout': split.heldout(self.ids[n]) & live[n],
+                         'all': live[n]} for n in self.names}
         ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
         self.heldout_blocks = ho
         self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
@@ -87,8 +114,56 @@ class Objective:
                 best, best_c = enc, c
         return best
 
+    # --------------------------------------------------------- DAQ nuisances
+    def set_edges(self, pred: Prediction) -> dict[str, int]:
+        """Mark the samples next to isolated jumps of the model's analog signals (from `pred`, the
+        nominal prediction); returns the number of marked samples per signal."""
+        out = {}
+        for n in self.names:
+            if n in ('encoder', 'demand'):
+                continue
+            yh = pred.analog[n]
+            d = np.abs(np.diff(yh))
+            if d.size < 3:
+                continue
+            nb = 0.5 * (np.r_[d[1:], 0.0] + np.r_[0.0, d[:-1]])
+            jump = np.flatnonzero((d > 6.0 * self.sigma[n]) & (d > 3.0 * nb))
+            var = np.full(yh.size, self.sigma[n] ** 2)
+            for k in jump:                       # samples k (before) and k + 1 (after the jump)
+                var[k] += d[k] ** 2 / 4.0
+                var[k + 1] += d[k] ** 2 / 4.0
+            self.w[n] = 1.0 / np.sqrt(var)
+            out[n] = int(2 * jump.size)
+        return out
+
+    def align(self, name: str, yh: np.ndarray) -> tuple[np.ndarray, float]:
+        """The prediction of one analog channel shifted by the skew (s, within MAX_SKEW samples) that
+        fits the recording best on the training blocks: (shifted prediction, skew)."""
+        t = self.t[name]
+        if not self.skew_on or t.size < 8:
+            return yh, 0.0
+        dt = float(t[1] - t[0])
+        dmax = self.MAX_SKEW * dt
+        m = self.mask[name]['train']
+        w2 = self.w[name][m] ** 2
+        y = self.y[name][m]
+        d = 0.0
+        cur = yh
+        for _ in range(2):
+            g = np.gradient(cur, dt)[m]
+            den = float(np.sum(w2 * g * g))
+            if den <= 0.0:
+                break
+            step = float(np.sum(w2 * (y - cur[m]) * g)) / den
+            d_new = min(max(d + step, -dmax), dmax)
+            if abs(d_new - d) < 1e-3 * dt:
+                break
+            d = d_new
+            cur = np.interp(t + d, t, yh)
+        return cur, d
+
     # --------------------------------------------------------- residuals
-    def rho(self, pred: Prediction) -> dict[str, np.ndarray]:
+    def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:
         out = {}
         for n in self.names:
             if n == 'encoder':
@@ -96,8 +171,13 @@ class Objective:
             elif n == 'demand':
                 yh = pred.demand
             else:
-                yh = pred.analog[n]
-            out[n] = (self.y[n] - yh) / self.sigma[n]
+                yh, d = self.align(n, pred.analog[n])
+                if skews is not None:
+                    skews[n] = d
+            r = self.y[n] - yh
+            if n in self.lines:
+                r = self.lines[n].remove(r, self.mask[n]['train'], self.w[n])
+            out[n] = r * self.w[n]
         return out
 
     def residuals(self, pred: Prediction, part: str = 'train', rho: dict | None = None) -> np.ndarray:

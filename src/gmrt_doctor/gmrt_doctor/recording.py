@@ -107,7 +107,7 @@ class Recording:
         out = {k: v for k, v in self.analog.items() if v is not None}
         if self.encoder is not None:
             out['encoder'] = self.encoder
-        if self.demand is not None and self.loop == 'position':
+        if self.demand is not None and self.loop == 'position' and not self.meta.get('demand_replay'):
             out['demand'] = self.demand
         return out
 

@@ -8,6 +8,17 @@ the recording carries one that agrees with the recorded samples, from the
 samples otherwise (zero-order hold for piecewise-constant signals, PCHIP for
 smooth ones).
 
+A position-loop recording that carries its applied demand (``drive/applied_demand``)
+is replayed with that demand as the input (``demand replay``): the plant is
+what is under diagnosis, and the recorded demand is what drove it. Whatever
+the controller was (the classical loop, the LQG, an outside one, a swap
+between them recorded in ``drive/applied_demand.controller``, a safe stop),
+its own implementation then never enters the comparison: a closed-loop replay
+through the project's G2 would compare two controllers as well as two plants,
+and the encoder's count sequence in a quantized loop amplifies any small
+difference into a different demand history. Without a recorded demand the
+classical loop is closed on the recorded reference.
+
 :class:`SimCache` keeps one simulator per parameter set and shares the analog
 model (8 modes, expm) between parameter sets that differ only in effects the
 kernel takes as settings (friction, backlash, clamps, delay, quantization):
@@ -47,14 +58,33 @@ def resolve(p: AxisParams) -> AxisParams:
     return p
 
 
+#: settings that only the kernel reads (clamp levels, the rail): they never change the analog model
+_KERNEL_ONLY = {'current_loop': ('E_max',), 'velocity_loop': ('V_cmd_max',)}
+
+
 def _model_key(p: AxisParams):
-    return (p.motor, p.current_loop, p.velocity_loop, p.mechanics, p.sim)
+    """What decides the analog model: the blocks' parameters (not the kernel's clamp levels) and
+    the places of the effects that change its structure."""
+    groups = []
+    for grp in ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim'):
+        g = getattr(p, grp)
+        drop = _KERNEL_ONLY.get(grp)
+        if drop:
+            g = dataclasses.replace(g, **{k: 0.0 for k in drop})
+        groups.append(g)
+    e = p.effects
+    inner = e.current_saturation.enabled and e.current_saturation.at == 'current_loop'
+    loop_delay = e.delay.at if e.delay.enabled and e.delay.seconds > 0 and e.delay.at != 'demand' else None
+    return tuple(groups) + (inner, loop_delay)
 
 
 #: parameters whose every entry in the continuous mode matrices is affine in the
 #: parameter ('lin') or in its reciprocal ('inv') (checked numerically before use)
 AFFINE = {'motor.R_m': 'lin', 'motor.K_t': 'lin', 'mechanics.J_uc': 'inv', 'mechanics.J_c': 'inv',
-          'mechanics.K_ad': 'lin', 'mechanics.K_gp': 'lin', 'current_loop.forward_gain': 'lin'}
+          'mechanics.K_ad': 'lin', 'mechanics.K_gp': 'lin', 'current_loop.forward_gain': 'lin',
+          'motor.L_a': 'inv', 'motor.J_m': 'inv', 'motor.K_b': 'lin', 'motor.B_m': 'lin',
+          'mechanics.K_mg': 'lin', 'motor.k_tacho': 'lin', 'current_loop.R_shunt': 'lin',
+          'current_loop.amp_lag': 'inv'}
 _GROUPS = ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim')
 
 
@@ -108,8 +138,10 @@ class _Family:
 
     def model(self, p: AxisParams) -> AnalogModel | None:
         """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
-        if p.sim != self.p0.sim:
+        if p.sim != self.p0.sim or _model_key(p)[-2:] != _model_key(self.p0)[-2:]:
             return None
+        if (p.current_loop.amp_lag > 0.0) != (self.p0.current_loop.amp_lag > 0.0):
+            return None                       # the amplifier lag adds a state
         changes = {}
         for grp in _GROUPS[:-1]:
             a, b = getattr(self.p0, grp), getattr(p, grp)
@@ -119,6 +151,8 @@ class _Family:
                 va, vb = getattr(a, f.name), getattr(b, f.name)
                 if va != vb:
                     key = f'{grp}.{f.name}'
+                    if f.name in _KERNEL_ONLY.get(grp, ()):
+                        continue
                     if key not in AFFINE:
                         return None
                     changes[key] = (va, vb)
@@ -139,6 +173,11 @@ class _Family:
         return dataclasses.replace(self.m0, p=p, A=A, B=B, C=C, D=D, Phi=Phi, Gam=Gam)
 
 
+def _structure(p: AxisParams):
+    """Models of one structure share a family (same states, inputs and modes)."""
+    return _model_key(p)[-2:] + (p.current_loop.amp_lag > 0.0, p.sim)
+
+
 class SimCache:
     """Simulators by parameter set, sharing analog models between sets with the same physics.
 
@@ -152,7 +191,7 @@ class SimCache:
         self.fast = fast
         self._models: collections.OrderedDict = collections.OrderedDict()
         self._sims: collections.OrderedDict = collections.OrderedDict()
-        self._family: _Family | None = None
+        self._families: dict = {}
         self.builds = 0
         self.fast_builds = 0
         self.runs = 0
@@ -167,13 +206,14 @@ class SimCache:
         base = self._models.get(key)
         if base is None:
             model = None
-            if self.fast and self._family is not None and p.sim.load == self._family.p0.sim.load:
-                model = self._family.model(pe)
+            fam = self._families.get(_structure(pe))
+            if self.fast and fam is not None:
+                model = fam.model(pe)
             if model is None:
                 sim = Simulator(p)
                 self.builds += 1
-                if self.fast and self._family is None:
-                    self._family = _Family(sim.model)
+                if self.fast and fam is None:
+                    self._families[_structure(pe)] = _Family(sim.model)
             else:
                 sim = Simulator(p, model=model)
                 self.fast_builds += 1
@@ -234,14 +274,44 @@ class Prediction:
         return out
 
 
+class RecordedDemand:
+    """A controller that outputs the recorded applied demand (V) at its ticks (demand replay)."""
+
+    def __init__(self, t_tick: np.ndarray, demand: np.ndarray, T: float):
+        self.t = np.asarray(t_tick, dtype=float)
+        self.u = np.asarray(demand, dtype=float)
+        self.T = T
+
+    def step(self, t, theta_ref, meas):
+        i = int(np.searchsorted(self.t, t + 1e-9, side='right')) - 1
+        return float(self.u[min(max(i, 0), self.u.size - 1)]) if i >= 0 else 0.0
+
+
+class _Offset:
+    """A test signal plus a constant (a tacho offset inside the loop acts as a demand offset)."""
+
+    def __init__(self, f, offset: float):
+        self.f, self.offset = f, offset
+        for attr in ('rate', 'start'):
+            if hasattr(f, attr):
+                setattr(self, attr, getattr(f, attr))
+
+    def __call__(self, t):
+        return np.asarray(self.f(t), dtype=float) + self.offset
+
+
 class Replayer:
     """Replays one recording through any parameter set."""
+
+    #: recent runs kept (candidates that change only what the DAQ reads reuse the nominal run)
+    MEMO = 6
 
     def __init__(self, rec: Recording, p: AxisParams, cache: SimCache | None = None):
         self.rec = rec
         self.p0 = p
         self.cache = cache or SimCache()
         self.notes: list[str] = []
+        self._runs: collections.OrderedDict = collections.OrderedDict()
         T = p.position_loop.T
         h = p.sim.h
         ends = [float(rec.times(n)[-1]) for n in rec.analog] + ([float(rec.t[-1])] if rec.t is not None else [])
@@ -266,12 +336,61 @@ class Replayer:
             self.notes.append(f'wind torque replayed from {rec.wind.size} recorded samples '
                               f'(rms {float(np.sqrt(np.mean(rec.wind ** 2))):.4g} N m)')
         self.reference = None
+        self.replay_demand = None
         if rec.loop == 'position':
             self.reference = TickReference(rec.t_tick, rec.theta_ref)
-        self.initial = rec.meta.get('initial', 'rest')
+            why = self._demand_replay_reason()
+            if why:
+                dt = float(np.median(np.diff(rec.t_tick)))
+                Tc = round(dt / h) * h
+                self.replay_demand = RecordedDemand(rec.t_tick, rec.demand, Tc)
+                rec.meta['demand_replay'] = why
+                self.notes.append(f'{why}: the recorded applied demand (drive/applied_demand, every '
+                                  f'{1000 * Tc:.0f} ms) drives the model (demand replay), so the plant is '
+                                  f'diagnosed, not the controller')
+        self.initial = rec.meta.get('initial') or self._infer_initial()
         if self.initial not in ('rest', 'tracking'):
             self.initial = 'rest'
         self.theta0 = self._theta0(p)
+
+    # ----------------------------------------------------------- the recording's own facts
+    def _demand_replay_reason(self) -> str | None:
+        rec = self.rec
+        ctrls = rec.meta.get('controllers')            # per tick, from drive/applied_demand.controller
+        if rec.demand is None:
+            return None
+        why = self._controller_facts(ctrls)
+        return why or 'the recording carries its applied demand'
+
+    def _controller_facts(self, ctrls) -> str | None:
+        rec = self.rec
+        if ctrls is not None and len(ctrls):
+            names = list(dict.fromkeys(c for c in ctrls if c))
+            if len(names) > 1:
+                k = next(i for i, c in enumerate(ctrls) if c != ctrls[0])
+                return (f'the controller was swapped during the recording ({" -> ".join(names)}, first at '
+                        f't = {rec.t_tick[min(k, rec.t_tick.size - 1)]:.2f} s)')
+            if names and names[0] not in ('position_loop',):
+                return f'the demand came from the controller {names[0]!r}, not the classical position loop'
+        if rec.meta.get('safe_stop_ticks'):
+            return f'the drive went through a safe stop ({rec.meta["safe_stop_ticks"]} ticks)'
+        return None
+
+    def _infer_initial(self) -> str:
+        """'tracking' when the recording starts in motion (a ramp under way), else 'rest'."""
+        rec = self.rec
+        if rec.loop != 'position' or rec.theta_ref is None or rec.theta_ref.size < 4:
+            return 'rest'
+        moving_ref = abs(rec.theta_ref[3] - rec.theta_ref[0]) > 1e-9
+        if 'V_tacho' in rec.analog and rec.t is not None:
+            n = max(int(0.05 / max(rec.dt, 1e-6)), 3)
+            v0 = float(np.median(rec.analog['V_tacho'][:n]))
+            noise = 1.4826 * float(np.median(np.abs(np.diff(rec.analog['V_tacho'][:200], 2)))) / math.sqrt(6) + 1e-6
+            if abs(v0) > 6.0 * noise / math.sqrt(n) and moving_ref:
+                self.notes.append(f'the recording starts in motion (tacho {v0:.3g} V at t = 0 while the reference '
+                                  f'ramps): replayed from steady tracking')
+                return 'tracking'
+        return 'rest'
 
     # ----------------------------------------------------------- inputs
     def _test_input(self):
@@ -339,20 +458,37 @@ class Replayer:
                           f'(count at {e0:.9f} rad, {len(cands)} candidates)')
         return best
 
-    def scenario(self) -> Scenario:
+    def scenario(self, extras: dict | None = None) -> Scenario:
         kw = dict(duration=self.duration, record_every=self.record_every, initial=self.initial,
                   theta0=self.theta0)
         if self.rec.wind is not None:
             kw['wind'] = self._wind
+        off = float((extras or {}).get('demand_offset', 0.0))
         if self.rec.loop == 'velocity':
-            return Scenario(test_input=self._memo, controller='none', **kw)
-        return Scenario(reference=self.reference, controller='position_loop', **kw)
+            f = self._memo if off == 0.0 else _Offset(self._memo, off)
+            return Scenario(test_input=f, controller='none', **kw)
+        if off != 0.0:
+            kw['test_input'] = _Offset(lambda t: np.zeros(np.shape(t)), off)
+        ctrl = self.replay_demand if self.replay_demand is not None else 'position_loop'
+        return Scenario(reference=self.reference, controller=ctrl, **kw)
 
     # ----------------------------------------------------------- run
-    def run(self, p: AxisParams, theta0: float | None = None) -> Prediction:
+    def run(self, p: AxisParams, theta0: float | None = None, extras: dict | None = None) -> Prediction:
+        key = (p, theta0 if theta0 is not None else self.theta0, tuple(sorted((extras or {}).items())))
+        hit = self._runs.get(key)
+        if hit is not None:
+            self._runs.move_to_end(key)
+            return hit
+        pred = self._run(p, theta0, extras)
+        self._runs[key] = pred
+        if len(self._runs) > self.MEMO:
+            self._runs.popitem(last=False)
+        return pred
+
+    def _run(self, p: AxisParams, theta0: float | None, extras: dict | None) -> Prediction:
         sim = self.cache.get(p)
         self.cache.runs += 1
-        sc = self.scenario()
+        sc = self.scenario(extras)
         if theta0 is not None:
             sc.theta0 = theta0
         res = sim.run(sc)
@@ -382,8 +518,9 @@ class Replayer:
             q = sim.p.effects.quantization
             enc = np.floor(theta / encoder_lsb(q.encoder_bits) + 1e-9) * encoder_lsb(q.encoder_bits) \
                 if q.enabled else theta.copy()
-            j = np.clip(np.floor(rec.t_tick / sim.T + 1e-6).astype(int), 0, res.t_tick.size - 1)
-            on_tick = np.abs(rec.t_tick - j * sim.T) < 1e-6
+            T = float(res.t_tick[1] - res.t_tick[0]) if res.t_tick.size > 1 else sim.T
+            j = np.clip(np.floor(rec.t_tick / T + 1e-6).astype(int), 0, res.t_tick.size - 1)
+            on_tick = np.abs(rec.t_tick - j * T) < 1e-6
             enc = np.where(on_tick, res.encoder[j], enc)
             dem = res.demand[j]
         return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)

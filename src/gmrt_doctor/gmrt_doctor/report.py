@@ -3,14 +3,13 @@
 All three are rendered in memory and written under temporary names, then
 renamed into place together: a reader never sees a partial or mixed set.
 
-* diagnosis.json: ``{"verdict": EFFECT or "none", "located": {...},
-  "hypotheses": [{"effect", "params", "nrmse_before", "nrmse_after",
-  "heldout_nrmse_before", "heldout_nrmse_after", "score", ...}, ...]}``,
-  best first (extra keys per hypothesis: uncertainty, units, z, p_value,
-  significant, identifiable, notes);
-* model.yaml: the input config with the winning effect switched on at its
+* diagnosis.json: ``{"verdict": EFFECT, "none" or "unexplained", "effects":
+  [{"effect", "form", "acts_at", "params", "uncertainty", "explained_share"},
+  ...], "explained_share", "remainder": {...}, "located": {...},
+  "hypotheses": [...], "nuisance": {...}}`` (docs/doctor.md "Outputs");
+* model.yaml: the input config with every effect found switched on at its
   fitted values (:func:`gmrt_common.params.write_params`), every changed key
-  commented with the fit; the config unchanged when the verdict is ``none``;
+  commented with the fit; the config unchanged when no effect was found;
 * report.html: self-contained (PNG figures inlined as base64): the located
   mismatch, the ranked hypotheses with fitted parameters and uncertainty,
   before/after overlays, residual spectra.
@@ -32,7 +31,7 @@ import numpy as np
 from gmrt_common.params import write_params, replace
 
 from .diagnose import Diagnosis
-from .effects import ARCSEC, library
+from .effects import ARCSEC
 from .locate import summary_lines
 from .score import signal_nrmse
 
@@ -87,20 +86,35 @@ def source_comments(path: str | os.PathLike) -> dict[str, str]:
 
 
 def model_changes(d: Diagnosis) -> tuple[dict, dict]:
-    """(dotted key -> value, dotted key -> comment) of the winning effect on the user's config."""
-    h = d.best
-    if h is None or h.fit is None:
-        return {}, {}
-    cand = next(c for c in library() if c.name == h.effect)
-    ch = cand.changes(d.config, h.fit.p_fit, h.fit.values)
+    """(dotted key -> value, dotted key -> comment) of every effect found, on the user's config.
+
+    The doctor fits on the resolved config (a current-loop bandwidth effect turned into the loop
+    gain it implies); when the user's config imposes a bandwidth and an effect changes the current
+    loop, the resolved gain is written and the bandwidth effect switched off, so that the file
+    reproduces what was fitted."""
+    if not d.effects or d.verdict in ('none', 'unexplained'):
+        return {}, {}     # partial effects of an unexplained mismatch are not written as the model
     src = Path(str(d.recording.meta.get('source', 'the recording'))).name
-    sd = ', '.join(f'{k} = {_fmt(v)} +- {_fmt(h.sd.get(k))} {h.units.get(k, "")}'.strip()
-                   for k, v in h.params.items())
-    comments = {k: f'fitted by gmrt doctor ({h.effect}) on {src}: {sd}' for k in ch}
-    for k in ch:
-        if k.endswith('.enabled'):
-            comments[k] = f'switched on by gmrt doctor: {h.effect} explains {src} (held-out NRMSE ' \
-                          f'{h.heldout_nrmse_before:.3g} -> {h.heldout_nrmse_after:.3g})'
+    ch: dict = {}
+    comments: dict = {}
+    for e in d.effects:
+        h = e.hypothesis
+        c = e.candidate.changes(d.config, None, e.values)
+        sd = ', '.join(f'{k} = {_fmt(v)} +- {_fmt(e.sd.get(k))} {h.units.get(k, "")}'.strip()
+                       for k, v in e.params.items())
+        for k, v in c.items():
+            ch[k] = v
+            comments[k] = f'fitted by gmrt doctor ({h.effect}, form {h.form}) on {src}: {sd}'
+            if k.endswith('.enabled') or k.endswith('.at'):
+                comments[k] = (f'set by gmrt doctor: {h.effect} ({h.form}, at {h.acts_at}) explains '
+                               f'{100 * e.share:.0f} % of the mismatch in {src}')
+    cb = d.config.effects.current_loop_bandwidth
+    if cb.enabled and any(k.startswith(('current_loop.', 'motor.L_a')) for k in ch):
+        from .replay import resolve
+        ch.setdefault('current_loop.forward_gain', resolve(d.config).current_loop.forward_gain)
+        ch['effects.current_loop_bandwidth.enabled'] = False
+        comments['effects.current_loop_bandwidth.enabled'] = ('switched off by gmrt doctor: the current loop '
+                                                              'is now given by its fitted parts')
     return ch, comments
 
 
@@ -130,7 +144,7 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     figs = {}
     names = obj.names
     rho0 = d.plot['rho']
-    best = d.best or next((h for h in d.hypotheses if h.status == 'fitted' and h.fit is not None), None)
+    best = _shown(d)
     # 1. residual / noise floor over time, flagged windows shaded
     fig, axes = plt.subplots(len(names), 1, figsize=(10, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
     for ax, n in zip(axes[:, 0], names):
@@ -241,6 +255,15 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     return figs
 
 
+def _shown(d: Diagnosis):
+    """What the figures overlay on the nominal model: the model with every effect found, or the best fit."""
+    import types
+    if d.final is not None and d.effects:
+        return types.SimpleNamespace(fit=d.final, effect=' + '.join(e.hypothesis.effect for e in d.effects))
+    h = next((h for h in d.hypotheses if h.status == 'fitted' and h.fit is not None), None)
+    return None if h is None else types.SimpleNamespace(fit=h.fit, effect=f'{h.effect} (best fit, not claimed)')
+
+
 # ------------------------------------------------------------------ html
 def _table(rows, head) -> str:
     h = ''.join(f'<th>{html.escape(str(c))}</th>' for c in head)
@@ -263,22 +286,46 @@ def _param_text(h) -> str:
     return '<br>'.join(parts)
 
 
+def _verdict_box(d: Diagnosis) -> str:
+    """The verdict, green only when effects were named and nothing material remains above the floor."""
+    rem = d.remainder
+    share = rem.get('explained_share', 0.0)
+    if d.verdict == 'none':
+        return ('<p class="v none">Verdict: <b>none</b>. Every signal of the nominal model is at its noise '
+                'floor: there is nothing to explain.</p>')
+    eff = ''.join(f'<li><b>{html.escape(e.hypothesis.effect)}</b> ({html.escape(e.hypothesis.form)}, at '
+                  f'{html.escape(e.hypothesis.acts_at)}): {_param_text(e)}; explains {100 * e.share:.0f} % of '
+                  f'the mismatch' + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
+                                      if e.hypothesis.alternative_forms else '') +
+                  (f'; not distinguishable from {", ".join(e.hypothesis.indistinguishable)}'
+                   if e.hypothesis.indistinguishable else '') + '</li>' for e in d.effects)
+    left = ''
+    if rem.get('mismatched_signals'):
+        w = rem.get('windows') or []
+        bands = [f'{n} {b[0]["f_lo"]:.3g}-{b[0]["f_hi"]:.3g} Hz' for n, b in (rem.get('bands') or {}).items() if b]
+        left = (f'<br>What remains above the floor: {", ".join(rem["mismatched_signals"])}'
+                + (f'; strongest at {w[0]["signal"]} {w[0]["t0"]:.2f}-{w[0]["t1"]:.2f} s' if w else '')
+                + (f'; bands {", ".join(bands[:3])}' if bands else '')
+                + (f'; regime {rem["regime"]}' if rem.get('regime') else '') + '.')
+    if d.verdict == 'unexplained':
+        head = (f'<p class="v bad">Verdict: <b>unexplained</b>. {html.escape(rem.get("note", ""))}. '
+                f'Explained: {100 * share:.0f} % of the mismatch.')
+        return head + (f' Partial effects:<ul>{eff}</ul>' if eff else '') + left + '</p>'
+    cls = 'v' if d.confident else 'v warn'
+    note = '' if d.confident else ' <b>(with a remainder: see below)</b>'
+    return (f'<p class="{cls}">Verdict: <b>{html.escape(d.verdict)}</b>{note}. {100 * share:.0f} % of the '
+            f'mismatch explained by:<ul>{eff}</ul>{left}</p>')
+
+
 def render_html(d: Diagnosis, config_path: str, recording_path: str) -> str:
     figs = _figures(d)
     rec = d.recording
     loc = d.located
     verdict = d.verdict
-    best = d.best
-    if verdict == 'none':
-        claim = ('<p class="v none">Verdict: <b>none</b>. No candidate beats the nominal model by a '
-                 'significant margin on held-out data.</p>')
-    else:
-        claim = (f'<p class="v">Verdict: <b>{html.escape(verdict)}</b> &mdash; {_param_text(best)}. Held-out NRMSE '
-                 f'{best.heldout_nrmse_before:.4g} &rarr; {best.heldout_nrmse_after:.4g} '
-                 f'(z = {best.z:.3g}, gain {100 * best.gain:.1f} % of the held-out cost).</p>')
+    claim = _verdict_box(d)
     sig_rows = []
     nr0 = signal_nrmse(d.objective, d.plot['rho'])
-    nr1 = signal_nrmse(d.objective, best.fit.rho) if best is not None and best.fit is not None else {}
+    nr1 = signal_nrmse(d.objective, d.final.rho) if d.final is not None and d.effects else {}
     for n, s in loc['signals'].items():
         sig_rows.append([n, f"{s['noise_floor']:.3g} {s['unit']}", f"{s['rms_residual']:.3g} {s['unit']}",
                          f"{s['excess']:.2f}", f"{nr0.get(n, math.nan):.4g}",
@@ -299,25 +346,29 @@ def render_html(d: Diagnosis, config_path: str, recording_path: str) -> str:
     reg_rows = [[r, f"{100 * v['time_share']:.1f} %"] + [
         f"{math.sqrt(v[n]):.2f}" if v.get(n) is not None else '&ndash;' for n in rec.analog] for r, v in reg.items()]
     hyp_rows = []
+    named = {e.hypothesis.key for e in d.effects}
     for i, h in enumerate(d.hypotheses):
         fitted = h.status == 'fitted'
         hyp_rows.append([
-            i + 1, f'<b>{h.effect}</b>' if h.effect == verdict else h.effect,
+            i + 1, (f'<b>{h.effect}</b>' if h.key in named else h.effect) + f'<br><small>{html.escape(h.form)}: '
+            f'{html.escape(h.acts_at)}</small>',
             h.status.replace('_', ' '), _param_text(h) if fitted else '&ndash;',
             f'{h.nrmse_before:.4g} &rarr; {h.nrmse_after:.4g}' if fitted else '&ndash;',
             f'{h.heldout_nrmse_before:.4g} &rarr; {h.heldout_nrmse_after:.4g}' if fitted else '&ndash;',
             f'{100 * h.gain:.2f} %' if fitted else '&ndash;',
             f'{h.z:.3g}' if fitted and math.isfinite(h.z) else '&ndash;',
             'yes' if h.significant else 'no', 'yes' if h.identifiable else '<b>no</b>',
-            f'{h.score:.4f}' if fitted else '&ndash;',
+            ('yes' if h.claimable else 'no') if fitted else '&ndash;',
             '<br>'.join(html.escape(n) for n in h.notes)])
     img = {k: f'<img src="data:image/png;base64,{v}">' for k, v in figs.items()}
     parts = [
         '<!DOCTYPE html><html><head><meta charset="utf-8"><title>gmrt doctor report</title><style>',
         'body{font-family:sans-serif;max-width:1250px;margin:1em auto;color:#222}'
         'table{border-collapse:collapse;margin:.5em 0;font-size:13px}td,th{border:1px solid #bbb;padding:3px 6px;'
-        'vertical-align:top}th{background:#eee}.v{font-size:17px;padding:.5em;background:#e8f4e8}'
-        '.none{background:#f4f0e0}img{max-width:100%}code{background:#f4f4f4}',
+        'vertical-align:top}th{background:#eee}.v{font-size:17px;padding:.5em;background:#e8f4e8;'
+        'border-left:6px solid #3a3}.none{background:#eef0f4;border-left-color:#668}'
+        '.warn{background:#fbf1dc;border-left-color:#d90}.bad{background:#f8e2e0;border-left-color:#c33}'
+        'img{max-width:100%}code{background:#f4f4f4}',
         '</style></head><body>',
         '<h1>gmrt doctor: simulation vs recording</h1>',
         f'<p>Recording <code>{html.escape(str(recording_path))}</code> ({html.escape(rec.kind)} test, '
@@ -354,8 +405,9 @@ def render_html(d: Diagnosis, config_path: str, recording_path: str) -> str:
         'falls by at least 2 %. <i>Identifiable</i>: the parameters that carry the claim have a 1-sigma '
         'uncertainty below half their value and are not pinned at a bound. An effect this recording cannot '
         'excite is listed as <i>not excited</i> and never claimed.</p>',
-        _table(hyp_rows, ['#', 'effect', 'status', 'fitted parameters (1 sigma)', 'NRMSE train', 'NRMSE held-out',
-                          'held-out gain', 'z', 'significant', 'identifiable', 'score', 'notes']),
+        _table(hyp_rows, ['#', 'effect (form: where it acts)', 'status', 'fitted parameters (1 sigma)', 'NRMSE train',
+                          'NRMSE held-out', 'held-out gain', 'z', 'significant', 'identifiable', 'claimable',
+                          'notes']),
         '<h2>3. Before and after</h2>',
         img.get('overlay', '<p>no fitted hypothesis to show</p>'),
         '<h2>4. Replay</h2><ul>' + ''.join(f'<li>{html.escape(n)}</li>' for n in d.notes) + '</ul>',
@@ -398,11 +450,12 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike, config_path: str, re
         p_new = replace(d.config, ch, source='gmrt doctor') if ch else d.config
         if ch:
             header = (f'Written by gmrt doctor from {config_path} and {recording_path}.\n'
-                      f'Verdict: {d.verdict}. Changed keys carry the fit in their comments; every other value '
+                      f'Verdict: {d.verdict}; effects: {", ".join(e.hypothesis.key for e in d.effects)}. '
+                      f'Changed keys carry the fit in their comments; every other value '
                       f'and comment is the input config\'s.')
         else:
             header = (f'Written by gmrt doctor from {config_path} and {recording_path}.\n'
-                      f'Verdict: none: no candidate effect beats this model significantly; the config is unchanged.')
+                      f'Verdict: {d.verdict}: no effect of the library explains the recording; the config is unchanged.')
         keep = source_comments(config_path)
         keep.update(comments)
         write_params(p_new, ty, header=header, comments=keep)

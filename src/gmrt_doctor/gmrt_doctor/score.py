@@ -1,60 +1,52 @@
-"""Score the fitted candidates on held-out data, rank them, and decide.
+"""Score fitted candidates on held-out data against a base model, rank them, and pick one.
 
-Significance. On the held-out blocks (see :mod:`.objective`) a candidate moves
-the prediction by delta = rho_nominal - rho_candidate (in noise units) and
-changes the cost by S = sum(rho_nominal^2 - rho_candidate^2) = 2 sum(rho_nominal
-delta) - sum(delta^2). If the nominal model is right, rho_nominal is noise
-that the fit never saw (the candidate was fitted on the training blocks), so
-sum(rho_nominal delta) has mean 0 and variance tau sum(delta^2 sigma_rho^2)
-(tau the noise's correlation time in samples). The score test
+Every candidate was fitted on the training blocks (:mod:`.objective`); it is
+judged on the held-out blocks against the *base* model (the nominal model in
+the first round, the model with the effects found so far in the next).
 
-    z = sum_s sum(rho_nominal delta) / sqrt(tau sum_s s_s^2 sum(delta^2))
+Held-out evidence. A candidate moves the prediction by delta = rho_base -
+rho_candidate (noise units) and its held-out gain is ``1 - J_cand / J_base``.
+If the base model were right, rho_base would be noise the fit never saw, and
+the score statistic
 
-is standard normal under that null hypothesis; s_s^2, the mean square of the
-candidate's own held-out residual on signal s (at least 1), stands for the
-noise variance in noise-floor units (about 1; larger, hence conservative,
-when the floor was underestimated or the candidate leaves a mismatch
-unexplained). A candidate *beats the nominal model by a
-significant margin* when both
+    z = sum(rho_base delta) / sqrt(tau sum_s s_s^2 sum(delta^2))
 
-* z rejects at a family-wise level ALPHA = 1 %, Bonferroni-corrected over the
-  candidates fitted (z > 3.09 for ten), and
-* the held-out cost falls by at least MIN_GAIN = 2 %: a practical margin,
-  so that a sliver of systematic error (a replay a fraction of a sample off,
-  a noise floor slightly mis-estimated) is not sold as physics.
+would be standard normal (tau the residual's correlation time in samples,
+s_s^2 >= 1 the candidate's own held-out mean square on signal s: larger,
+hence conservative, when the floor is underestimated or a mismatch is left
+over). A candidate is **significant** when either
 
-The paired t statistic over held-out blocks of the per-block cost drop is
-reported too (it does not assume a noise model, but it is weak when the
-mismatch sits in a few blocks, as saturation does).
+* z rejects at ALPHA = 1 % family-wise (Bonferroni over the families fitted)
+  and the held-out gain is at least MIN_GAIN = 2 %, or
+* the held-out gain is large, at least BIG_GAIN = 20 %, and z >= Z_BIG =
+  2.33 (one-sided 1 %). A large held-out improvement is evidence by itself:
+  the conservative s_s^2 makes z small exactly when much is left to
+  explain, and on null recordings no candidate gains more than a few %
+  (docs/doctor.md "Calibration").
 
-Distinguishability: the verdict is compared with every other significant
-candidate by a one-sided Wilcoxon signed-rank test over the held-out blocks'
-costs (robust to a mismatch concentrated in a few blocks); candidates it does
-not beat at 1 % are listed as indistinguishable from it on this recording.
+A significant candidate is **claimable** when it is also identifiable (its
+primary parameters are determined), material (large enough to be physics
+the model left out) and plausible (hardware with the fitted values can
+exist).
 
-Nothing is claimed unless the mismatch was located first: at least one
-signal of the nominal model must stand above its noise floor
-(:mod:`.locate`); a candidate that "explains" differences below the floor
-(for a noise-free recording, the replay's own fidelity) is not a finding.
+Ranking is by held-out gain, never by a penalty that could let a markedly
+worse fit win: a candidate with fewer parameters takes the lead only when its
+held-out gain is within TIE of the leader's and a Wilcoxon signed-rank test
+over the held-out blocks cannot tell the two apart. The pick is the first
+claimable candidate in that order whose gain is at least RUNNER_UP x the
+leader's: a leader that cannot be claimed (too small, undetermined,
+implausible) does not hide a sizeable runner-up, and a runner-up that
+explains much less than the leader is not sold in its place.
 
-Nor is an effect claimed whose fitted size is immaterial (a loop gain 1 %
-off, a delay of a millisecond): each candidate has a materiality threshold
-(:meth:`.effects.Candidate.material`; 5 % for parameter deviations, 15 % for
-the current-loop gain, 10 % for friction, 5 ms, 5 arcsec, 5 % below the
-current limit, a different bit count), far below the effects worth a
-servo engineer's attention, far above what the replay's own fidelity can fake.
-
-Score (higher is better): the held-out relative gain minus a BIC-like
-complexity penalty, ``1 - J_after/J_before - k ln(N_eff)/N_eff`` with N_eff
-the held-out samples divided by the residual correlation time. The verdict
-is the best-scoring candidate when it is significant and identifiable,
-otherwise ``none``.
+Forms of one family are ranked together; the family's best form represents
+it, and forms the held-out blocks cannot tell apart from it are listed as
+``alternative_forms``. Families the pick cannot be told apart from are
+listed as ``indistinguishable_from``.
 
 NRMSE (reported): residual rms over the recorded signal's rms deviation from
 its mean, over the signals where the mismatch was located (all signals when
 none was), every channel whitened by its noise floor so that it counts by its
-information, as in the fit (:func:`nrmse`); per-signal NRMSEs are in the
-report.
+information, as in the fit (:func:`nrmse`).
 """
 from __future__ import annotations
 
@@ -68,15 +60,22 @@ from .fit import FitResult
 from .objective import Objective
 from .replay import Prediction
 
-__all__ = ['Hypothesis', 'rank', 'nrmse', 'ALPHA', 'MIN_GAIN']
+__all__ = ['Hypothesis', 'score_fits', 'pick', 'nrmse', 'signal_nrmse', 'distinguishable',
+           'ALPHA', 'MIN_GAIN', 'BIG_GAIN', 'Z_BIG', 'RUNNER_UP', 'TIE']
 
 ALPHA = 0.01
 MIN_GAIN = 0.02
+BIG_GAIN = 0.20
+Z_BIG = 2.33
+RUNNER_UP = 0.5
+TIE = 0.01
 
 
 @dataclasses.dataclass
 class Hypothesis:
-    effect: str
+    effect: str                      # the family
+    form: str
+    acts_at: str
     status: str
     params: dict
     sd: dict
@@ -86,7 +85,7 @@ class Hypothesis:
     nrmse_after: float
     heldout_nrmse_before: float
     heldout_nrmse_after: float
-    score: float
+    score: float                     # the held-out gain (1 - J_after / J_before)
     gain: float
     t_stat: float
     z: float
@@ -96,15 +95,31 @@ class Hypothesis:
     notes: list
     fit: FitResult | None = None
     indistinguishable: list = dataclasses.field(default_factory=list)
+    alternative_forms: list = dataclasses.field(default_factory=list)
+    material: bool = True
+    plausible: bool = True
+    share: float = 0.0               # share of the base model's excess residual it explains
+
+    @property
+    def key(self) -> str:
+        return f'{self.effect}/{self.form}'
+
+    @property
+    def claimable(self) -> bool:
+        return (self.status == 'fitted' and self.significant and self.identifiable and self.material
+                and self.plausible)
 
     def as_json(self) -> dict:
-        return {'effect': self.effect, 'params': self.params, 'nrmse_before': self.nrmse_before,
+        return {'effect': self.effect, 'form': self.form, 'acts_at': self.acts_at, 'params': self.params,
+                'nrmse_before': self.nrmse_before,
                 'nrmse_after': self.nrmse_after, 'heldout_nrmse_before': self.heldout_nrmse_before,
                 'heldout_nrmse_after': self.heldout_nrmse_after, 'score': self.score,
                 'uncertainty': self.sd, 'units': self.units, 'k': self.k, 'status': self.status,
-                'heldout_gain': self.gain, 'z': self.z, 'p_value': self.p_value, 'block_t': self.t_stat,
-                'significant': self.significant, 'identifiable': self.identifiable, 'notes': self.notes,
-                'indistinguishable_from': self.indistinguishable}
+                'heldout_gain': self.gain, 'explained_share': self.share, 'z': self.z, 'p_value': self.p_value,
+                'block_t': self.t_stat, 'significant': self.significant, 'identifiable': self.identifiable,
+                'material': self.material, 'plausible': self.plausible, 'claimable': self.claimable,
+                'notes': self.notes, 'indistinguishable_from': self.indistinguishable,
+                'alternative_forms': self.alternative_forms}
 
 
 def nrmse(obj: Objective, rho: dict, names, part: str) -> float:
@@ -132,25 +147,36 @@ def signal_nrmse(obj: Objective, rho: dict, part: str = 'all') -> dict[str, floa
     return out
 
 
-def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: dict) -> tuple[list[Hypothesis], str]:
-    """Hypotheses best first, and the verdict (an effect name or 'none')."""
-    rho0 = obj.rho(nominal)
+def distinguishable(obj: Objective, better: FitResult, worse: FitResult) -> float:
+    """One-sided Wilcoxon p-value that `better` fits the held-out blocks better than `worse`."""
+    ca = obj.block_costs(better.pred, better.rho)
+    D = obj.block_costs(worse.pred, worse.rho) - ca
+    D = D[np.abs(D) > 1e-9 * (np.abs(ca) + 1.0)]
+    return float(stats.wilcoxon(D, alternative='greater').pvalue) if D.size >= 10 else 1.0
+
+
+def score_fits(fits: list[FitResult], base: Prediction, obj: Objective, located: dict,
+               excess0: float | None = None) -> list[Hypothesis]:
+    """One Hypothesis per fit, judged on held-out data against the base prediction."""
+    rho0 = obj.rho(base)
     names = located.get('mismatched_signals') or obj.names
-    b0 = obj.block_costs(nominal, rho0)
+    b0 = obj.block_costs(base, rho0)
     J0 = float(b0.sum())
     nb = b0.size
-    fitted = [f for f in fits if f.status == 'fitted']
-    m = max(len(fitted), 1)
+    if excess0 is None:
+        excess0 = max(J0 - obj.n['heldout'], 1e-9)
+    families = {f.name for f in fits if f.status == 'fitted'}
+    m = max(len(families), 1)
     hyps = []
     for f in fits:
-        base = dict(effect=f.name, status=f.status, params=f.params, sd=f.sd, units=f.units, k=f.k,
-                    nrmse_before=nrmse(obj, rho0, names, 'train'),
-                    heldout_nrmse_before=nrmse(obj, rho0, names, 'heldout'), fit=f,
-                    notes=([f.reason] if f.reason else []) + list(f.notes))
+        base_kw = dict(effect=f.name, form=f.form, acts_at=f.acts_at, status=f.status, params=f.params, sd=f.sd,
+                       units=f.units, k=f.k, nrmse_before=nrmse(obj, rho0, names, 'train'),
+                       heldout_nrmse_before=nrmse(obj, rho0, names, 'heldout'), fit=f,
+                       notes=([f.reason] if f.reason else []) + list(f.notes))
         if f.status != 'fitted':
-            hyps.append(Hypothesis(**base, nrmse_after=math.nan, heldout_nrmse_after=math.nan, score=-math.inf,
-                                   gain=0.0, t_stat=math.nan, z=math.nan, p_value=1.0, significant=False,
-                                   identifiable=False))
+            hyps.append(Hypothesis(**base_kw, nrmse_after=math.nan, heldout_nrmse_after=math.nan,
+                                   score=-math.inf, gain=0.0, t_stat=math.nan, z=math.nan, p_value=1.0,
+                                   significant=False, identifiable=False))
             continue
         b1 = obj.block_costs(f.pred, f.rho)
         D = b0 - b1
@@ -169,46 +195,82 @@ def rank(fits: list[FitResult], nominal: Prediction, obj: Objective, located: di
             pval = float(stats.norm.sf(z))
         else:
             z, pval = 0.0, 1.0
-        n_eff = obj.n['heldout'] / max(f.tau, 1.0)
-        score = gain - f.k * math.log(n_eff) / n_eff
-        sig = (pval < ALPHA / m) and gain >= MIN_GAIN
-        notes = base.pop('notes')
+        sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG))
+        notes = base_kw.pop('notes')
         if not sig:
-            notes.append(f'does not beat the nominal model significantly (held-out gain {100 * gain:.2f} %, '
-                         f'z = {z:.3g}, p = {pval:.2g}; needs p < {ALPHA / m:.2g} and a gain >= {100 * MIN_GAIN:.0f} %)')
-        hyps.append(Hypothesis(**base, nrmse_after=nrmse(obj, f.rho, names, 'train'),
-                               heldout_nrmse_after=nrmse(obj, f.rho, names, 'heldout'), score=score, gain=gain,
+            notes.append(f'does not beat the base model significantly (held-out gain {100 * gain:.2f} %, '
+                         f'z = {z:.3g}, p = {pval:.2g}; needs p < {ALPHA / m:.2g} and a gain >= '
+                         f'{100 * MIN_GAIN:.0f} %, or a gain >= {100 * BIG_GAIN:.0f} % with z >= {Z_BIG})')
+        if f.immaterial:
+            notes.append(f'too small to be a finding: {f.immaterial}')
+        if f.implausible:
+            notes.append(f'flagged, not a finding: the fitted hardware cannot be: {f.implausible}')
+        if not f.identifiable:
+            notes.append('its parameters are not determined by this recording')
+        hyps.append(Hypothesis(**base_kw, nrmse_after=nrmse(obj, f.rho, names, 'train'),
+                               heldout_nrmse_after=nrmse(obj, f.rho, names, 'heldout'), score=gain, gain=gain,
                                t_stat=t, z=z, p_value=pval, significant=sig, identifiable=f.identifiable,
-                               notes=notes))
-    hyps.sort(key=lambda h: (-h.score if math.isfinite(h.score) else math.inf, h.effect))
-    verdict = 'none'
-    located_any = bool(located.get('mismatched_signals'))
-    if hyps and hyps[0].status == 'fitted' and hyps[0].significant:
-        if not located_any:
-            hyps[0].notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
-                                 'so there is no mismatch to explain')
-        elif hyps[0].fit.immaterial:
-            hyps[0].notes.append(f'not claimed: the fitted effect is too small to be physics the model left out '
-                                 f'({hyps[0].fit.immaterial})')
-        elif hyps[0].identifiable:
-            verdict = hyps[0].effect
-        else:
-            hyps[0].notes.append('best fit, but not claimed: its parameters are not determined by this recording')
-    # can the winner be told apart from the significant runners-up? (Wilcoxon signed-rank over
-    # the held-out blocks: robust to a mismatch concentrated in a few blocks)
-    if verdict != 'none':
-        a = hyps[0].fit
-        ca = obj.block_costs(a.pred, a.rho)
-        for h in hyps[1:]:
-            if h.status != 'fitted' or not h.significant:
+                               notes=notes, material=f.immaterial is None, plausible=f.implausible is None,
+                               share=(J0 - float(b1.sum())) / excess0))
+    return hyps
+
+
+def _order(hyps: list[Hypothesis]) -> list[Hypothesis]:
+    return sorted(hyps, key=lambda h: (-h.gain if h.status == 'fitted' else math.inf, h.k, h.key))
+
+
+def pick(hyps: list[Hypothesis], obj: Objective, exclude: set | None = None) -> tuple[list[Hypothesis], Hypothesis | None]:
+    """Family representatives best first (then the other forms and the unfitted), and the pick (or None).
+
+    `exclude`: families already in the model (forward selection)."""
+    exclude = exclude or set()
+    fitted = [h for h in hyps if h.status == 'fitted' and h.effect not in exclude]
+    best_of: dict[str, Hypothesis] = {}
+    for h in _order(fitted):
+        best_of.setdefault(h.effect, h)
+    # other forms of a family: listed when the held-out blocks cannot tell them from the best one
+    for fam, b in best_of.items():
+        for h in fitted:
+            if h.effect == fam and h is not b and h.significant:
+                pv = distinguishable(obj, b.fit, h.fit)
+                if pv >= ALPHA:
+                    b.alternative_forms.append(h.form)
+                    b.notes.append(f'the form {h.form!r} ({h.acts_at}) fits the held-out data as well '
+                                   f'(Wilcoxon p = {pv:.2g}): this recording cannot tell the two apart')
+    reps = _order(list(best_of.values()))
+    # parsimony: a simpler family within TIE of the leader that the blocks cannot tell apart leads
+    if len(reps) > 1 and reps[0].claimable:
+        lead = reps[0]
+        for h in reps[1:]:
+            if h.claimable and h.k < lead.k and h.gain >= lead.gain - TIE \
+                    and distinguishable(obj, lead.fit, h.fit) >= ALPHA:
+                h.notes.append(f'preferred to {lead.effect} ({lead.k} parameters): as good on held-out data '
+                               f'with {h.k}')
+                reps.remove(h)
+                reps.insert(0, h)
+                break
+    chosen = None
+    if reps:
+        lead = reps[0]
+        for h in reps:
+            if h.claimable and h.gain >= RUNNER_UP * lead.gain:
+                chosen = h
+                break
+        if chosen is not None and chosen is not lead:
+            chosen.notes.append(f'named although {lead.effect} fits the held-out data better '
+                                f'({100 * lead.gain:.1f} % against {100 * chosen.gain:.1f} %): '
+                                f'{lead.effect} is not a finding ({"; ".join(lead.notes[-1:])})')
+    if chosen is not None:
+        for h in reps:
+            if h is chosen or not h.significant:
                 continue
-            D = obj.block_costs(h.fit.pred, h.fit.rho) - ca
-            D = D[np.abs(D) > 1e-9 * (np.abs(ca) + 1.0)]
-            pval = float(stats.wilcoxon(D, alternative='greater').pvalue) if D.size >= 10 else 1.0
-            if pval >= ALPHA:
-                hyps[0].indistinguishable.append(h.effect)
-                hyps[0].notes.append(f'not distinguishable from {h.effect} on this recording '
-                                     f'(held-out blocks, Wilcoxon p = {pval:.2g})')
-            elif h is hyps[1]:
-                hyps[0].notes.append(f'beats the runner-up {h.effect} on held-out data (Wilcoxon p = {pval:.2g})')
-    return hyps, verdict
+            pv = distinguishable(obj, chosen.fit, h.fit)
+            if pv >= ALPHA:
+                chosen.indistinguishable.append(h.effect)
+                chosen.notes.append(f'not distinguishable from {h.effect} ({h.form}) on this recording '
+                                    f'(held-out blocks, Wilcoxon p = {pv:.2g})')
+            elif h is reps[1] or (reps[0] is not chosen and h is reps[0]):
+                chosen.notes.append(f'beats {h.effect} on held-out data (Wilcoxon p = {pv:.2g})')
+    rest = [h for h in hyps if h not in reps]
+    rest = _order([h for h in rest if h.status == 'fitted']) + [h for h in rest if h.status != 'fitted']
+    return reps + rest, chosen

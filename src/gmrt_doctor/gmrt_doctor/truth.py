@@ -39,7 +39,8 @@ from .signals import input_from_spec, test_spec
 
 __all__ = ['Truth', 'draw_truth', 'synthesize', 'EFFECT_KINDS', 'NOISE', 'FS']
 
-EFFECT_KINDS = CANDIDATES + ('none',)
+#: the effects this model-truth bench conceals (the original ten families, in the candidates' own forms)
+EFFECT_KINDS = CANDIDATES[:10] + ('none',)
 #: nominal noise levels (1 sigma) before the random factor; the DAQ's full scales
 NOISE = {'V_tacho': 0.005, 'I_a': 0.3, 'V_cmd': 0.003, 'test_input': 0.001}
 FULL_SCALE = {'V_tacho': 20.0, 'I_a': 200.0, 'V_cmd': 20.0, 'test_input': 20.0}

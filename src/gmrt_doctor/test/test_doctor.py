@@ -161,7 +161,7 @@ def friction_case(tmp_path_factory, azimuth):
 
 
 def test_cli_outputs_complete_and_valid(friction_case):
-    from gmrt_doctor.effects import CANDIDATES
+    from gmrt_doctor.effects import CANDIDATES, library
     truth, r, out = friction_case
     assert r.returncode == 0, r.stderr
     assert 'verdict: coulomb_friction' in r.stdout
@@ -175,8 +175,14 @@ def test_cli_outputs_complete_and_valid(friction_case):
     for h in hyps:
         assert {'effect', 'params', 'nrmse_before', 'nrmse_after', 'heldout_nrmse_before',
                 'heldout_nrmse_after', 'score'} <= set(h)
-    scores = [h['score'] for h in hyps if h['score'] is not None]
-    assert scores == sorted(scores, reverse=True)
+    # the best form of each family first, by held-out gain; every form of every family is listed
+    reps = {}
+    for h in hyps:
+        reps.setdefault(h['effect'], h)
+    gains = [h['heldout_gain'] for h in reps.values() if h['status'] == 'fitted']
+    assert gains == sorted(gains, reverse=True)
+    assert {(h['effect'], h['form']) for h in hyps} == {(c.family, c.form) for c in library()}
+    assert js['effects'] and js['effects'][0]['effect'] == 'coulomb_friction'
     best = hyps[0]
     assert best['heldout_nrmse_after'] < 0.3 * best['heldout_nrmse_before']
     assert abs(best['params']['T_c'] - truth.magnitude) < 0.05 * truth.magnitude
@@ -186,7 +192,7 @@ def test_cli_outputs_complete_and_valid(friction_case):
     assert p.effects.coulomb_friction.enabled
     assert p.effects.coulomb_friction.T_c == pytest.approx(best['params']['T_c'])
     text = (out / 'model.yaml').read_text()
-    assert 'fitted by gmrt doctor (coulomb_friction)' in text
+    assert 'fitted by gmrt doctor (coulomb_friction, form' in text
     # report.html: self-contained, with the figures inlined
     page = (out / 'report.html').read_text()
     assert page.count('data:image/png;base64,') >= 4
@@ -209,11 +215,11 @@ def test_verdict_none_keeps_the_config(tmp_path, azimuth):
 def test_unexcited_effect_is_not_claimed(azimuth):
     """A small velocity step never reaches the current limit: current_saturation is not excited."""
     from gmrt_doctor.diagnose import diagnose
-    from gmrt_doctor.effects import CurrentSaturation
+    from gmrt_doctor.effects import CommandClamp
     from gmrt_doctor.truth import synthesize
     truth = replace(azimuth, {'effects.current_saturation.I_max': 60.0})
     rec = synthesize(truth, 'velocity_step', np.random.default_rng(4))   # 1 V: peaks near 34 A
-    d = diagnose(rec, azimuth, candidates=[CurrentSaturation()])
+    d = diagnose(rec, azimuth, candidates=[CommandClamp()])
     h = d.hypotheses[0]
     assert d.verdict == 'none'
     assert not h.identifiable or not h.significant

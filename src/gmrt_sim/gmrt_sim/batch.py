@@ -24,7 +24,7 @@ from gmrt_position_loop.position_loop import PositionLoop
 from gmrt_position_loop.quantizers import encoder
 from gmrt_sim.analog import AnalogModel
 from gmrt_velocity_loop.bandwidth import effective
-from gmrt_velocity_loop.current_loop import v5_limit, v_cmd_limit, v_ref_limit
+from gmrt_velocity_loop.current_loop import dc_gain, v5_limit, v_cmd_limit, v_ref_limit
 from gmrt_common.kernel import Config, advance
 
 __all__ = ['Scenario', 'Result', 'Simulator', 'ProgressFn']
@@ -110,9 +110,17 @@ class Simulator:
             for state, inp in top.friction:
                 cfg.friction(e.coulomb_friction.T_c * share, e.coulomb_friction.T_s * share,
                              m.state_index(state), m.input_index(inp), e.coulomb_friction.w_s)
-        for out, inp in top.clamp:
+        cs = e.current_saturation
+        limit_out = 'V_ref_free' if cs.enabled and cs.at == 'current_loop' else 'V_cmd_free'
+        dcg = dc_gain(p.current_loop)
+        for k, (out, inp) in enumerate(top.clamp):
             lim = v_ref_limit(p) if out == 'V_ref_free' else v_cmd_limit(p)
-            cfg.clamp(lim, m.output_index(out), m.input_index(inp))
+            kw = {}
+            if cs.enabled and out == limit_out and (cs.foldback > 0.0 or cs.soft):
+                # the current limit's own shape (a speed foldback, a soft knee), in command volts
+                kw = dict(fold=cs.foldback / dcg, floor=cs.floor / dcg, soft=cs.soft,
+                          i_omega=m.state_index(top.friction[k if k < len(top.friction) else 0][0]))
+            cfg.clamp(lim, m.output_index(out), m.input_index(inp), **kw)
         for state, out in top.sat:
             cfg.saturation(v5_limit(p.current_loop), m.state_index(state), m.output_index(out))
         if e.backlash.enabled and e.backlash.width > 0 and p.sim.load == 'antenna':
@@ -258,6 +266,24 @@ class Simulator:
         x_rec = np.zeros((rows_per_tick, x.size))
         iu_vd, iu_w = m.input_index('V_d'), m.input_index('tau_w')
         vmax = ss.V_max
+
+        if ctrl is None and progress is None and type(self)._advance is Simulator._advance:
+            # open loop (velocity-loop tests): no digital loop between ticks, one kernel call
+            total = np.clip(test, -vmax, vmax) if ss.enabled else test
+            u_all = np.tile(self._base_input(), (n_steps, 1))
+            if d_steps < n_steps:
+                u_all[d_steps:, iu_vd] = total[:n_steps - d_steps]
+            u_all[:, iu_w] = wind
+            th0 = float(x[i_theta])
+            advance(x, u_all, m.Phi, m.Gam, m.C, m.D, self.cfg.cfg, self.cfg.idx, outputs, states, rec,
+                    np.zeros(n_steps, dtype=np.int64), self.cfg.fb, self.cfg.fbpos)
+            th = np.r_[th0, states[rows_per_tick - 1:-1:rows_per_tick, i_theta]] if n_ticks > 1 else np.array([th0])
+            enc[:] = [encoder(float(v), q.encoder_bits, q.enabled) for v in th[:n_ticks]]
+            t_rec = (np.arange(n_ticks * rows_per_tick) + 1) * rec * h
+            return Result(t=t_rec, outputs=outputs, states=states, state_names=m.states, t_tick=t_tick,
+                          theta_ref=theta_ref, encoder=enc, demand=dem,
+                          test_input=test[rec - 1::rec].copy(), wind=wind[rec - 1::rec].copy(),
+                          output_names=m.outputs)
 
         for j in range(n_ticks):
             th = float(x[i_theta])

@@ -70,6 +70,9 @@ class DriveCore:
             raise ValueError(f"effects.current_saturation.at = {e.current_saturation.at!r}: the graph's drive "
                              "clamps the current command only (at: command); the batch simulator and the doctor "
                              "model the other places")
+        if e.current_saturation.enabled and (e.current_saturation.foldback > 0.0 or e.current_saturation.soft):
+            raise ValueError("effects.current_saturation: the graph's drive has a hard, constant current limit "
+                             "(foldback: 0, soft: false); the batch simulator and the doctor model the other shapes")
         if e.delay.enabled and e.delay.at != 'demand':
             raise ValueError(f"effects.delay.at = {e.delay.at!r}: the graph's drive delays the velocity demand only "
                              "(at: demand); the batch simulator and the doctor model the other places")

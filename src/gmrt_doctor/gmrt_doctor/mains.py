@@ -1,0 +1,95 @@
+"""Mains pick-up: a DAQ nuisance estimated, not assumed.
+
+An analog channel wired past the drive cabinet picks up the mains (50 Hz in
+India, 60 Hz elsewhere) and its harmonics. That is neither the model's
+business nor white noise: it would inflate a channel's residual above its
+noise floor (the robust floor of the residual's second difference does not
+see a narrow line) and read as a mismatch on a recording the model explains.
+
+:func:`estimate` finds the line in the nominal model's residual (the
+strongest peak in 49-51 Hz or 59-61 Hz, refined to 1 mHz, kept when it
+stands well above the neighbouring spectrum); :class:`Mains` then projects
+the line and its harmonics below 0.45 x the sample rate out of any residual
+(weighted least squares on the training samples, the same for every
+candidate).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ['Mains', 'estimate']
+
+#: a line is kept when its periodogram peak is this many times the median of its neighbourhood
+LINE_RATIO = 12.0
+
+
+@dataclasses.dataclass
+class Mains:
+    """A mains line at `f` (Hz) with its harmonics, on the time base `t` (s)."""
+
+    f: float
+    t: np.ndarray
+    harmonics: tuple[int, ...]
+
+    def __post_init__(self):
+        cols = []
+        for k in self.harmonics:
+            w = 2.0 * math.pi * k * self.f * self.t
+            cols += [np.cos(w), np.sin(w)]
+        self.B = np.column_stack(cols)
+
+    def remove(self, r: np.ndarray, mask: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+        """`r` less its mains content, fitted on the samples of `mask` (weights `w`)."""
+        B = self.B[mask]
+        rr = r[mask]
+        if w is not None:
+            B = B * w[mask, None]
+            rr = rr * w[mask]
+        coef, *_ = np.linalg.lstsq(B, rr, rcond=None)
+        return r - self.B @ coef
+
+    def describe(self) -> str:
+        return f'{self.f:.3f} Hz (harmonics {", ".join(str(k) for k in self.harmonics)})'
+
+
+def _power(t: np.ndarray, r: np.ndarray, f: float) -> float:
+    w = 2.0 * math.pi * f * t
+    return float(np.dot(r, np.cos(w)) ** 2 + np.dot(r, np.sin(w)) ** 2) / r.size
+
+
+def estimate(t: np.ndarray, r: np.ndarray) -> Mains | None:
+    """The mains line in residual `r` sampled at `t`, or None when there is none."""
+    t = np.asarray(t, dtype=float)
+    r = np.asarray(r, dtype=float) - np.mean(r)
+    if t.size < 256:
+        return None
+    fs = 1.0 / float(np.median(np.diff(t)))
+    dur = float(t[-1] - t[0])
+    best = None
+    for f0 in (50.0, 60.0):
+        if f0 > 0.45 * fs:
+            continue
+        grid = np.arange(f0 - 1.0, f0 + 1.0, 0.25 / dur)
+        P = np.array([_power(t, r, f) for f in grid])
+        k = int(np.argmax(P))
+        # neighbourhood: the spectrum 2-6 Hz away from the line (the line's own leakage excluded)
+        nb = np.r_[np.arange(f0 - 6.0, f0 - 2.0, 0.5), np.arange(f0 + 2.0, f0 + 6.0, 0.5)]
+        nb = nb[(nb > 0.5) & (nb < 0.49 * fs)]
+        ref = float(np.median([_power(t, r, f) for f in nb])) if nb.size else 0.0
+        if ref > 0 and P[k] > LINE_RATIO * ref and (best is None or P[k] > best[1]):
+            best = (float(grid[k]), float(P[k]))
+    if best is None:
+        return None
+    f = best[0]
+    step = 0.25 / dur
+    for _ in range(12):                 # refine: golden-section-like shrinking search around the peak
+        cand = np.array([f - step, f, f + step])
+        f = float(cand[int(np.argmax([_power(t, r, x) for x in cand]))])
+        step /= 2.0
+        if step < 1e-3:
+            break
+    harm = tuple(k for k in (1, 2, 3) if k * f < 0.45 * fs)
+    return Mains(f, t, harm)
