@@ -10,7 +10,12 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>gmrt_common</exec_depend>
+  <exec_depend>gmrt_plant</exec_depend>
+  <exec_depend>gmrt_velocity_loop</exec_depend>
+  <exec_depend>gmrt_position_loop</exec_depend>
   <exec_depend>gmrt_sim</exec_depend>
+  <exec_depend>gmrt_lqg</exec_depend>
+  <exec_depend>gmrt_analysis</exec_depend>
   <exec_depend>gmrt_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -17,6 +17,7 @@
 
   <exec_depend>gmrt_msgs</exec_depend>
   <exec_depend>gmrt_position_loop</exec_depend>
+  <exec_depend>gmrt_sim</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -20,5 +20,9 @@ setup(
         'console_scripts': [
             'lqg = gmrt_lqg.lqg_node:main',
         ],
+        # found by name through gmrt_common.controllers (the ground floor imports no controller)
+        'gmrt_servo.controllers': [
+            'lqg = gmrt_lqg.controller:LqgController',
+        ],
     },
 )

@@ -14,7 +14,6 @@
   <exec_depend>python3-scipy</exec_depend>
 
   <exec_depend>gmrt_msgs</exec_depend>
-  <exec_depend>gmrt_position_loop</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
 

@@ -21,5 +21,9 @@ setup(
             'position_loop = gmrt_position_loop.controller_node:main',
             'command_source = gmrt_position_loop.command_node:main',
         ],
+        # found by name through gmrt_common.controllers (the ground floor imports no controller)
+        'gmrt_servo.controllers': [
+            'position_loop = gmrt_position_loop.position_loop:PositionLoop',
+        ],
     },
 )

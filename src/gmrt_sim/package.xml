@@ -13,7 +13,6 @@
   <exec_depend>gmrt_plant</exec_depend>
   <exec_depend>gmrt_velocity_loop</exec_depend>
   <exec_depend>gmrt_position_loop</exec_depend>
-  <exec_depend>gmrt_lqg</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

@@ -82,7 +82,7 @@ def graph_run(duration: float, realtime: bool = False, record: str | None = None
 def response_figures(exchange_rates=(200.0, 500.0), png: str | None = None) -> dict:
     """Graph vs continuous closed velocity loop (and the batch simulator at the default rate)."""
     from gmrt_common.params import load_params
-    from gmrt_sim.graph_response import bandwidth, continuous_response, linear_params, velocity_loop_response
+    from gmrt_analysis.graph_response import bandwidth, continuous_response, linear_params, velocity_loop_response
     p = load_params(ROOT / 'config' / 'azimuth.yaml')
     freqs = np.unique(np.r_[np.logspace(-1, np.log10(20.0), 16), np.linspace(0.9, 1.6, 8), np.linspace(2.2, 3.6, 8)])
     lp = linear_params(p)

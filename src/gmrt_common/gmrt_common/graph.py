@@ -52,17 +52,15 @@ def swap_grid(periods) -> int:
 
 
 def make_controller(name: str, p: Any) -> Any:
-    """The controller object behind a name: the position loop, the LQG (or its stand-in)."""
-    if name == 'position_loop':
-        from gmrt_position_loop.position_loop import PositionLoop
-        return PositionLoop(p)
-    if name == 'lqg':
-        try:
-            from gmrt_lqg.controller import LqgController
-        except ImportError:   # pragma: no cover - before the LQG controller existed
-            return HoldController(p)
-        return LqgController(p)
-    return HoldController(p)
+    """The controller object behind a name, found through :mod:`gmrt_common.controllers` (entry points:
+    position_loop, lqg); a name nothing provides (a controller outside the project, speaking the topics)
+    gets a :class:`HoldController` stand-in."""
+    from gmrt_common import controllers
+    try:
+        factory = controllers.factory(name)
+    except controllers.ControllerNotFound:
+        return HoldController(p)
+    return factory(p)
 
 
 def controller_meas(encoder_angle: float, tacho: float, current: float, z: float, w: float) -> dict:

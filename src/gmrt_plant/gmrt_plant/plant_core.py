@@ -35,7 +35,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.discrete import discretize
 from gmrt_common.kernel import Config, advance
 from gmrt_plant.mechanics import STATES, mechanics_block, motor_only_block
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 
 __all__ = ['PlantCore', 'PlantMeasurement', 'INPUTS', 'OUTPUTS', 'plant_system', 'rest_state',
            'INTERLOCK_OVERSPEED', 'INTERLOCK_FINAL_LIMIT_LOW', 'INTERLOCK_FINAL_LIMIT_HIGH',

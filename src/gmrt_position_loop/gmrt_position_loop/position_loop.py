@@ -15,7 +15,7 @@ import math
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_position_loop.compensator import G2
-from gmrt_position_loop.quantizers import dac
+from gmrt_common.quantizers import dac
 
 __all__ = ['PositionLoop']
 

@@ -8,7 +8,7 @@ import scipy.signal
 from gmrt_position_loop.commands import LogSweep, Prbs, Ramp, SIDEREAL_RATE, Step, from_spec
 from gmrt_position_loop.compensator import G2, g2_coefficients
 from gmrt_position_loop.position_loop import PositionLoop
-from gmrt_position_loop.quantizers import dac, encoder, encoder_lsb
+from gmrt_common.quantizers import dac, encoder, encoder_lsb
 
 
 def test_g2_is_the_bilinear_transform_of_eq_2_13(azimuth):

@@ -20,8 +20,7 @@ import numpy as np
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_position_loop.commands import Hold, Zero
-from gmrt_position_loop.position_loop import PositionLoop
-from gmrt_position_loop.quantizers import encoder
+from gmrt_common.quantizers import encoder
 from gmrt_sim.analog import AnalogModel
 from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.current_loop import v_cmd_limit
@@ -271,14 +270,12 @@ class Simulator:
     def _controller(self, spec):
         if spec is None or spec == 'none':
             return None
-        if spec == 'position_loop':
-            return PositionLoop(self.p)
-        if spec == 'lqg':
-            from gmrt_lqg.controller import LqgController
-            return LqgController(self.p)
         if isinstance(spec, str):
-            raise ValueError(f"Scenario.controller must be 'position_loop', 'lqg', 'none' or a controller object, "
-                             f"got {spec!r}")
+            from gmrt_common import controllers
+            try:
+                return controllers.make(spec, self.p)
+            except controllers.ControllerNotFound as exc:
+                raise ValueError(f"Scenario.controller: {exc}; or pass 'none' or a controller object") from None
         return spec
 
     def _meas(self, x: np.ndarray, enc: float, q) -> dict:

@@ -82,7 +82,7 @@ def test_silent_input_ramps_the_demand_to_zero(p):
 
 
 def test_velocity_loop_response_of_the_graph_matches_the_continuous_model():
-    from gmrt_sim.graph_response import bandwidth, continuous_response, linear_params, velocity_loop_response
+    from gmrt_analysis.graph_response import bandwidth, continuous_response, linear_params, velocity_loop_response
     raw = load_params(AZ)
     freqs = [0.3, 2.0, 2.75, 3.5, 10.0]
     r = velocity_loop_response(raw, freqs, 200.0, 'linear', batch=False, settle=3.0, periods=2)
