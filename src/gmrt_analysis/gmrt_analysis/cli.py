@@ -22,6 +22,7 @@ COMMANDS = {
     'rates': ('gmrt_bringup.rates:main', "each topic's rate in sim time, as an outside subscriber sees it"),
     'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
+    'bag': ('gmrt_bringup.bag_cli:main', 'bag info BAG | bag recover BAG: look into a bag, rebuild a cut-off one'),
     'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
     'doctor-bench': ('gmrt_doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
 }
@@ -32,6 +33,23 @@ def _usage() -> str:
     lines = ['usage: gmrt COMMAND [ARGS...]   (gmrt COMMAND --help for its options)', '', 'commands:']
     lines += [f'  {k:<{width}}  {v[1]}' for k, v in COMMANDS.items()]
     return '\n'.join(lines)
+
+
+def _groups() -> dict[str, list[str]]:
+    """{first word: [two-word commands]} of the commands that come in groups (report, bench, ...)."""
+    out: dict[str, list[str]] = {}
+    for k in COMMANDS:
+        if ' ' in k:
+            out.setdefault(k.split()[0], []).append(k)
+    return out
+
+
+def _group_usage(group: str) -> str:
+    keys = _groups()[group]
+    width = max(len(k) for k in keys)
+    return '\n'.join([f'usage: gmrt {group} {{{",".join(k.split()[1] for k in keys)}}} [ARGS...]   '
+                      f'(gmrt {group} NAME --help for its options)', '', 'commands:']
+                     + [f'  {k:<{width}}  {COMMANDS[k][1]}' for k in keys])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,7 +70,17 @@ def main(argv: list[str] | None = None) -> int:
                     return 2
                 raise
             return int(getattr(mod, func)(argv[n:]) or 0)
-    print(f'gmrt: unknown command {" ".join(argv[:2])!r}\n\n{_usage()}', file=sys.stderr)
+    group = argv[0]
+    if group in _groups():
+        if len(argv) == 1 or argv[1] in ('-h', '--help'):
+            print(_group_usage(group), file=sys.stdout if len(argv) > 1 else sys.stderr)
+            return 0 if len(argv) > 1 else 2
+        print(f'gmrt {group}: unknown command {argv[1]!r}\n\n{_group_usage(group)}', file=sys.stderr)
+        return 2
+    import difflib
+    near = difflib.get_close_matches(argv[0], sorted({k.split()[0] for k in COMMANDS}), n=1)
+    hint = f" (did you mean '{near[0]}'?)" if near else ''
+    print(f'gmrt: unknown command {argv[0]!r}{hint}\n\n{_usage()}', file=sys.stderr)
     return 2
 
 

@@ -25,7 +25,69 @@ import numpy as np
 import yaml
 
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
-           'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class']
+           'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class', 'BagError', 'resolve_bag', 'recover_command',
+           'CUSTOM_SIDECAR']
+
+#: the custom data of a bag being written, beside its storage file, so that :func:`recover` can restore it
+#: after the recorder was killed (rosbags writes metadata.yaml only when the bag is closed)
+CUSTOM_SIDECAR = 'gmrt_custom.yaml'
+
+
+class BagError(ValueError):
+    """A bag cannot be used; the message is one line naming the bag and the fix."""
+
+
+def recover_command(path: str | Path) -> str:
+    """The command that rebuilds a bag from what an interrupted or cut-off recording holds."""
+    return f'gmrt bag recover {path}'
+
+
+def _is_storage_file(p: Path) -> bool:
+    return p.suffix in ('.mcap', '.db3')
+
+
+def resolve_bag(path: str | Path) -> Path:
+    """The bag directory behind `path` (the directory, or its .mcap / .db3 file), checked to exist.
+
+    Raises :class:`BagError` (one line with the fix) for a path that is not there,
+    a recording still in progress or interrupted (BAG.partial), a file that is not
+    a bag, or a directory without metadata.yaml.
+    """
+    p = Path(path)
+    partial = p.with_name(p.name + '.partial')
+    if not p.exists():
+        if partial.exists():
+            raise BagError(f'{p}: not finished: {partial} is a recording still running or interrupted '
+                           f'(recorder killed); when it has stopped, rebuild it with `{recover_command(partial)}`')
+        raise BagError(f'{p}: no such bag (a bag is the directory `gmrt up --record BAG` writes)')
+    if p.is_file():
+        if _is_storage_file(p) and (p.parent / 'metadata.yaml').is_file():
+            return p.parent
+        if _is_storage_file(p):
+            raise BagError(f'{p}: a storage file without the metadata.yaml of its bag directory beside it; '
+                           f'give the bag directory that `gmrt up --record` wrote')
+        raise BagError(f'{p}: not a bag (a directory with metadata.yaml and a .mcap or .db3 file, as '
+                       f'`gmrt up --record BAG` writes)')
+    if not (p / 'metadata.yaml').is_file():
+        stores = sorted(x.name for x in p.iterdir() if _is_storage_file(x)) if os.access(p, os.R_OK) else []
+        if stores:
+            raise BagError(f'{p}: has {stores[0]} but no metadata.yaml: an interrupted recording; rebuild it with '
+                           f'`{recover_command(p)}`')
+        raise BagError(f'{p}: not a bag (no metadata.yaml; a bag is the directory `gmrt up --record BAG` writes)')
+    return p
+
+
+def _reader_problem(p: Path, exc: Exception) -> BagError:
+    """One line for what rosbags / sqlite say about a damaged bag, with the fix."""
+    text = str(exc).strip().splitlines()[0].rstrip('.') if str(exc).strip() else type(exc).__name__
+    if isinstance(exc, PermissionError):
+        return BagError(f'{p}: permission denied reading the bag ({exc.filename or p}); check its permissions')
+    damaged = any(w in text.lower() for w in ('magic', 'truncat', 'unexpected end', 'malformed', 'not a database',
+                                             'corrupt', 'invalid', 'disk image', 'short read', 'crc'))
+    if damaged:
+        return BagError(f'{p}: the bag is damaged ({text}): the recording was cut off; rebuild what it holds with '
+                        f'`{recover_command(p)}` (writes {p.name}.recovered)')
+    return BagError(f'{p}: cannot read the bag ({text})')
 
 #: ROS message type (rosbags name) per graph topic
 MSG_TYPES = {
@@ -127,9 +189,11 @@ class BagWriter:
             shutil.rmtree(self.partial)
         plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
         self.writer = Writer(self.partial, version=9, storage_plugin=plugin)
-        for k, v in (custom or {}).items():
+        self.custom = dict(custom or {})
+        for k, v in self.custom.items():
             self.writer.set_custom_data(k, v)
         self.writer.open()
+        self._write_sidecar()
         self.conns: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self.storage = storage
@@ -148,12 +212,21 @@ class BagWriter:
 
     def set_custom(self, key: str, value: str) -> None:
         self.writer.set_custom_data(key, value)
+        self.custom[key] = value
+        self._write_sidecar()
+
+    def _write_sidecar(self) -> None:
+        """The custom data beside the storage file while recording (for :func:`recover`)."""
+        tmp = self.partial / (CUSTOM_SIDECAR + '.tmp')
+        tmp.write_text(yaml.safe_dump(self.custom, sort_keys=False))
+        os.replace(tmp, self.partial / CUSTOM_SIDECAR)
 
     def close(self) -> Path:
         if self.closed:
             return self.path
         self.closed = True
         self.writer.close()
+        (self.partial / CUSTOM_SIDECAR).unlink(missing_ok=True)
         # rosbags names the storage file after the directory: rename both
         inner = self.partial / f'{self.partial.name}.{self.storage if self.storage == "mcap" else "db3"}'
         final_inner = self.partial / f'{self.path.name}.{"mcap" if self.storage == "mcap" else "db3"}'
@@ -166,11 +239,25 @@ class BagWriter:
         return self.path
 
 
+def _metadata_custom(p: Path) -> dict[str, str]:
+    """custom_data straight from metadata.yaml (readable even when the storage file is cut off)."""
+    try:
+        doc = yaml.safe_load((p / 'metadata.yaml').read_text())
+        custom = doc['rosbag2_bagfile_information'].get('custom_data') or {}
+        return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+        return {}
+
+
 def bag_custom_data(path: str | Path) -> dict[str, str]:
-    """The metadata's custom data (scenario, params, version, graph, status) of a bag."""
+    """The metadata's custom data (scenario, params, version, graph, status) of a bag; BagError if unreadable."""
     from rosbags.rosbag2 import Reader
-    with Reader(Path(path)) as r:
-        return dict(r.storage.metadata.custom or {})
+    p = resolve_bag(path)
+    try:
+        with Reader(p) as r:
+            return dict(r.storage.metadata.custom or {})
+    except Exception as exc:   # noqa: BLE001 - rosbags raises several kinds for a damaged bag
+        raise _reader_problem(p, exc) from None
 
 
 def _msg_fields(msg) -> dict:
@@ -185,6 +272,16 @@ def _msg_fields(msg) -> dict:
 
 def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict:
     """{topic: {field: array, 't': header stamp s}} of a bag, with rosbags' AnyReader."""
+    p = resolve_bag(path)
+    try:
+        return _read_bag(p, topics)
+    except BagError:
+        raise
+    except Exception as exc:   # noqa: BLE001 - rosbags / sqlite / deserialisation errors of a damaged bag
+        raise _reader_problem(p, exc) from None
+
+
+def _read_bag(path: Path, topics: Iterable[str] | None) -> dict:
     from rosbags.highlevel import AnyReader
     want = set(topics) if topics is not None else None
     rows: dict[str, list] = {}
@@ -223,39 +320,87 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict:
 
 
 def recover(partial: str | Path, out: str | Path | None = None) -> Path:
-    """Rebuild a finished bag from an unfinished one (recorder killed): every complete MCAP chunk.
+    """Rebuild a finished bag from an unfinished or cut-off one: every complete record.
 
-    Reads the partial MCAP file record by record with the `mcap` library's stream
-    reader until the file ends mid-record, and writes what it got as a new bag.
+    `partial` is the BAG.partial directory of a killed recorder, a bag directory
+    whose storage file was cut off, or the .mcap / .db3 file itself. An MCAP file is
+    read record by record with the `mcap` library's stream reader until it ends
+    mid-record; a sqlite3 file as far as its committed rows go. What was read is
+    written as a new MCAP bag (default: BAG.recovered beside it) with the original
+    custom data (scenario, params: from metadata.yaml or the recorder's sidecar)
+    and a ``status`` saying how far the recording got.
     """
-    from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
-    from mcap.records import Channel, Message, Schema
     partial = Path(partial)
-    files = sorted(partial.glob('*.mcap')) if partial.is_dir() else [partial]
-    if not files:
-        raise FileNotFoundError(f'no .mcap file in {partial}')
-    out = Path(out) if out is not None else partial.with_name(partial.name.replace('.partial', '') + '.recovered')
+    if not partial.exists():
+        raise BagError(f'{partial}: no such bag or recording to recover')
+    bagdir = partial if partial.is_dir() else partial.parent
+    files = sorted(bagdir.glob('*.mcap')) + sorted(bagdir.glob('*.db3')) if partial.is_dir() else [partial]
+    if not files or files[0].suffix not in ('.mcap', '.db3'):
+        raise BagError(f'{partial}: no .mcap or .db3 file to recover')
+    out = Path(out) if out is not None else bagdir.with_name(bagdir.name.removesuffix('.partial') + '.recovered')
+    if out.exists():
+        raise BagError(f'{out} exists already; give another output with --out')
+    channels, schemas, msgs = (_mcap_records if files[0].suffix == '.mcap' else _sqlite_records)(files[0])
+    if not msgs:
+        raise BagError(f'{files[0]}: no complete message to recover (the file ends inside its first chunk)')
+    custom = _metadata_custom(bagdir) or _sidecar_custom(bagdir)
+    clock = [cid for cid, (topic, _) in channels.items() if topic == '/clock']
+    last = max(t for cid, t, _ in msgs if not clock or cid in clock)    # how far sim time got
+    custom['status'] = custom_yaml({'ended': f'recovered from an interrupted recording ({len(msgs)} messages)',
+                                    'sim_time': last / 1e9}).strip()
+    w = BagWriter(out, 'mcap', custom)
+    for cid, (topic, sid) in channels.items():
+        w.add_topic(topic, schemas[sid])
+    for cid, t, data in msgs:
+        if cid in channels:
+            w.write(channels[cid][0], data, t)
+    w.close()
+    return out
+
+
+def _mcap_records(path: Path) -> tuple[dict, dict, list]:
+    """({channel id: (topic, schema id)}, {schema id: type}, [(channel id, log time, data)]) of an MCAP
+    file, up to where it ends mid-record."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
     channels, schemas, msgs = {}, {}, []
-    with open(files[0], 'rb') as fh:
+    with open(path, 'rb') as fh:
         try:
             for rec in StreamReader(fh, skip_magic=False).records:
                 if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
+                    schemas[rec.id] = rec.name
                 elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
+                    channels[rec.id] = (rec.topic, rec.schema_id)
                 elif isinstance(rec, Message):
                     msgs.append((rec.channel_id, rec.log_time, rec.data))
         except (McapError, EOFError, ValueError, struct.error):
             pass   # the file ends inside a record: keep what came before
-    custom = {'status': 'recovered from an interrupted recording'}
-    w = BagWriter(out, 'mcap', custom)
-    for cid, ch in channels.items():
-        w.add_topic(ch.topic, schemas[ch.schema_id].name)
-    for cid, t, data in msgs:
-        w.write(channels[cid].topic, data, t)
-    w.close()
-    return out
+    return channels, schemas, msgs
+
+
+def _sqlite_records(db: Path) -> tuple[dict, dict, list]:
+    """The same for a rosbag2 sqlite3 file, as far as its committed rows go."""
+    import sqlite3
+    try:
+        con = sqlite3.connect(f'file:{db}?mode=ro', uri=True)
+        try:
+            topics = con.execute('SELECT id, name, type FROM topics').fetchall()
+            msgs = con.execute('SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp').fetchall()
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise BagError(f'{db}: cannot read the sqlite3 file ({exc})') from None
+    return ({i: (name, i) for i, name, _ in topics}, {i: mtype for i, _, mtype in topics},
+            [(i, int(t), bytes(d)) for i, t, d in msgs])
+
+
+def _sidecar_custom(bagdir: Path) -> dict[str, str]:
+    try:
+        doc = yaml.safe_load((bagdir / CUSTOM_SIDECAR).read_text())
+        return {str(k): str(v) for k, v in doc.items()} if isinstance(doc, dict) else {}
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        return {}
 
 
 def custom_yaml(obj: Any) -> str:

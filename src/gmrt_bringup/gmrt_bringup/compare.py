@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -38,22 +39,37 @@ def _pointing_error(res: dict):
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='gmrt compare', description=__doc__.split('\n\n')[0])
-    ap.add_argument('bag_a')
-    ap.add_argument('bag_b')
-    ap.add_argument('--out', default='out/compare', help='directory for compare.png and compare.json')
+    ap = argparse.ArgumentParser(prog='gmrt compare', description=__doc__.split('\n\n')[0],
+                                 epilog='exit status: 0 compared, 1 a safety interlock tripped in either run, '
+                                        '2 a bag or --out is unusable')
+    ap.add_argument('bag_a', help='bag directory written by `gmrt up --record` (or its .mcap / .db3 file)')
+    ap.add_argument('bag_b', help='the other bag')
+    ap.add_argument('--out', default='out/compare', help='directory for compare.png and compare.json '
+                    '(default out/compare)')
     args = ap.parse_args(argv)
-    from gmrt_bringup.bag import read_bag
+    from gmrt_bringup.bag import BagError, read_bag
+    from gmrt_bringup.bag_inputs import has_trip, safety_lines
     from gmrt_bringup.replay import SIGNALS, compare_results, format_rows
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    out = Path(args.out)
     try:
         a, b = read_bag(args.bag_a), read_bag(args.bag_b)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f'gmrt compare: {exc}', file=sys.stderr)
+        if out.exists() and not out.is_dir():
+            raise BagError(f'--out {out}: is a file; give a directory for compare.png and compare.json')
+        out.mkdir(parents=True, exist_ok=True)
+        if not os.access(out, os.W_OK):
+            raise BagError(f'--out {out}: not writable; give another directory')
+    except (BagError, OSError) as exc:
+        print(f'gmrt compare: {exc}' if isinstance(exc, BagError) else
+              f'gmrt compare: --out {out}: cannot create it ({exc.strerror})', file=sys.stderr)
         return 2
     rows = compare_results(a, b, SIGNALS)
+    if not rows:
+        print(f'gmrt compare: {args.bag_a} and {args.bag_b} share no signal at common times '
+              f'(topics A: {", ".join(sorted(a)) or "none"}; B: {", ".join(sorted(b)) or "none"})', file=sys.stderr)
+        return 2
     for name, res in (('a', a), ('b', b)):
         pe = _pointing_error(res)
         if pe is not None:
@@ -65,8 +81,9 @@ def main(argv: list[str] | None = None) -> int:
         if va is not None and vb is not None:
             print(f'pointing error RMS (theta_c - theta_ref): A {va:.4g} rad ({va * 206264.8:.3g} arcsec), '
                   f'B {vb:.4g} rad ({vb * 206264.8:.3g} arcsec)')
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    safety = safety_lines(a, 'A') + safety_lines(b, 'B')
+    for line in safety:
+        print(f'safety: {line}')
     panels = [p for p in PLOTS if p[0] in a and p[0] in b] + [('_err', '', 'pointing error theta_c - theta_ref', 'rad')]
     fig, axes = plt.subplots(len(panels), 2, figsize=(13, 2.3 * len(panels)), squeeze=False,
                              gridspec_kw={'width_ratios': [3, 1.4]})
@@ -96,10 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     fig.tight_layout()
     fig.savefig(out / 'compare.png', dpi=110)
     (out / 'compare.json').write_text(json.dumps({'a': args.bag_a, 'b': args.bag_b, 'signals': rows,
+                                                  'safety': safety,
                                                   'derived': {'a': a.get('_derived', {}),
                                                               'b': b.get('_derived', {})}}, indent=2))
     print(f'plots: {out / "compare.png"}; numbers: {out / "compare.json"}')
-    return 0
+    return 1 if has_trip(a) or has_trip(b) else 0
 
 
 if __name__ == '__main__':

@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
-from gmrt_common import yamlio
 
-__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay']
+from gmrt_bringup.bag_inputs import recorded_inputs
+
+__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay', 'not_recorded']
 
 #: (topic, field, unit) compared by replay and compare
 SIGNALS = (
@@ -33,30 +33,6 @@ SIGNALS = (
     ('position_loop/demand', 'demand', 'V'), ('lqg/demand', 'demand', 'V'),
     ('drive/current', 'current', 'A'),
 )
-
-
-def recorded_inputs(bag: dict, rates) -> dict:
-    """Open-loop inputs and controller swaps of a bag, in the runner's `inputs` form."""
-    out: dict = {}
-    ref = bag.get('command/reference')
-    if ref is not None:
-        out['reference'] = {int(round(t * 1e9)): float(v) for t, v in zip(ref['t'], ref['position'])}
-    ti = bag.get('command/test_input')
-    if ti is not None:
-        out['test_input'] = {int(round(t * 1e9)): np.asarray(s, float) for t, s in zip(ti['t'], ti['samples'])}
-    w = bag.get('wind/torque')
-    if w is not None:
-        out['wind'] = {int(i): float(v) for i, v in zip(w['index'], w['torque'])}
-    ad = bag.get('drive/applied_demand')
-    if ad is not None and len(ad['t']):
-        sw, prev = [], ad['controller'][0]
-        for t, c in zip(ad['t'], ad['controller']):
-            if c != prev and c != 'safe_stop':
-                sw.append((float(t), str(c)))
-            prev = c
-        out['switches'] = tuple(sw)
-        out['initial_controller'] = str(ad['controller'][0])
-    return out
 
 
 def _as_float(a) -> np.ndarray | None:
@@ -94,38 +70,37 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
 
 
 def format_rows(rows: list[dict]) -> str:
-    lines = [f'{"signal":34s} {"n":>7s} {"max |diff|":>12s} {"rms diff":>12s} {"rel rms":>9s}  first diff',
-             '-' * 90]
+    lines = [f'{"signal":38s} {"n":>7s} {"max |diff|":>12s} {"rms diff":>12s} {"rel rms":>9s}  first diff',
+             '-' * 94]
     for r in rows:
         name = f'{r["topic"]}.{r["field"]} ({r["unit"]})'
         first = 'identical' if r['identical'] else f'{r["first_diff_t"]:.4f} s'
-        lines.append(f'{name:34s} {r["n"]:7d} {r["max_abs"]:12.4g} {r["rms"]:12.4g} {r["rel_rms"]:9.2e}  {first}')
+        lines.append(f'{name:38s} {r["n"]:7d} {r["max_abs"]:12.4g} {r["rms"]:12.4g} {r["rel_rms"]:9.2e}  {first}')
     return '\n'.join(lines)
 
 
-def replay(bag_path: str | Path, against: str | None = None) -> tuple[dict, dict, list[dict], object]:
-    """(recorded, re-simulated, rows, scenario) of a bag."""
-    from gmrt_bringup.bag import bag_custom_data, read_bag
-    from gmrt_common.params import load_params, params_from_flat
+def replay(bag_path: str | Path, against: str | None = None, notes: list | None = None
+           ) -> tuple[dict, dict, list[dict], object]:
+    """(recorded, re-simulated, rows, scenario) of a bag. `notes` collects what the user should know
+    (recorded messages left out, a start outside the travel). Raises BagError, ParamError, ScenarioError."""
+    from gmrt_bringup.bag import BagError, bag_custom_data, read_bag, resolve_bag
+    from gmrt_bringup.bag_inputs import Skipped, bag_scenario, missing_inputs
     from gmrt_velocity_loop.bandwidth import effective
     from gmrt_sim.graph_runner import GraphRunner, graph_rates
-    from gmrt_sim.graph_scenario import scenario_from_dict
-    custom = bag_custom_data(bag_path)
-    if 'scenario' not in custom or 'params' not in custom:
-        raise ValueError(f'{bag_path}: no scenario / params in the custom data: not a gmrt up bag')
-    sdict = yamlio.safe_load(custom['scenario'])
-    params = load_params(against) if against else params_from_flat(yamlio.safe_load(custom['params']),
-                                                                    source=f'{bag_path} custom data')
-    sdict = dict(sdict)
-    sdict['overrides'] = {} if not against else sdict.get('overrides', {})
-    status = yamlio.safe_load(custom.get('status', '{}')) or {}
-    sim_time = status.get('sim_time')
-    if sim_time and sim_time < sdict['duration']:
-        sdict['duration'] = float(sim_time)    # the recording was interrupted: replay what it has
-    sc = scenario_from_dict(sdict, source=f'{bag_path} scenario', params=params)
+    notes = notes if notes is not None else []
+    bag_path = resolve_bag(bag_path)
+    sc, _ = bag_scenario(bag_path, bag_custom_data(bag_path), against)
+    if against and sc.travel_problem(against):
+        notes.append(sc.travel_problem(against))
     rec = read_bag(bag_path)
+    lacking = missing_inputs(sc, rec)
+    if lacking:
+        raise BagError(f'{bag_path}: lacks {", ".join(lacking)}: replay drives the model with the recorded inputs '
+                       f'and controller swaps; record with `gmrt up --record` (it records every topic)')
     rates = graph_rates(effective(sc.params), sc)
-    inputs = recorded_inputs(rec, rates)
+    skipped = Skipped()
+    inputs = recorded_inputs(rec, rates, skipped)
+    notes += skipped.lines()
     if 'initial_controller' in inputs:
         sc = sc.with_(controller=inputs['initial_controller'] if inputs['initial_controller'] != 'safe_stop'
                       else sc.controller)
@@ -133,27 +108,53 @@ def replay(bag_path: str | Path, against: str | None = None) -> tuple[dict, dict
     return rec, sim, compare_results(rec, sim), sc
 
 
+def not_recorded(rec: dict, sim: dict, signals=SIGNALS) -> list[str]:
+    """'topic.field' of the signals the re-simulation has and the recording lacks."""
+    return [f'{t}.{f}' for t, f, _ in signals if t in sim and f in sim[t] and (t not in rec or f not in rec[t])]
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='gmrt replay', description=__doc__.split('\n\n')[0])
-    ap.add_argument('bag')
+    ap = argparse.ArgumentParser(prog='gmrt replay', description=__doc__.split('\n\n')[0],
+                                 epilog='exit status: 0 identical (or --against ran), 1 signals differ with the '
+                                        "bag's own set or a safety interlock tripped, 2 the bag or CONFIG is unusable")
+    ap.add_argument('bag', help='bag directory written by `gmrt up --record` (or its .mcap / .db3 file)')
     ap.add_argument('--against', metavar='CONFIG', help='drive the recorded inputs through this parameter file')
     ap.add_argument('--json', metavar='FILE', help='also write the differences as JSON')
     args = ap.parse_args(argv)
+    from gmrt_bringup.bag_inputs import has_trip, safety_lines
+    notes: list[str] = []
     try:
-        rec, sim, rows, sc = replay(args.bag, args.against)
-    except (ValueError, FileNotFoundError) as exc:
+        rec, sim, rows, sc = replay(args.bag, args.against, notes)
+    except (ValueError, FileNotFoundError) as exc:     # BagError, ParamError, ScenarioError are ValueErrors
         print(f'gmrt replay: {exc}', file=sys.stderr)
         return 2
     what = f'against {args.against}' if args.against else 'with its own parameter set'
     print(f'replay of {args.bag} ({sc.name}, {sc.duration:g} s) {what}:')
+    for n in notes:
+        print(f'note: {n}')
     print(format_rows(rows))
-    same = all(r['identical'] for r in rows)
+    lacking = not_recorded(rec, sim)
+    if lacking:
+        print(f'not in the bag (not compared): {", ".join(lacking)}')
+    same = all(r['identical'] for r in rows) and bool(rows)
+    n_diff = sum(not r['identical'] for r in rows)
     print('\nre-simulation is bit-identical to the recording' if same else
-          f'\n{sum(not r["identical"] for r in rows)} of {len(rows)} signals differ')
+          f'\n{n_diff} of {len(rows)} signals differ' + ('' if args.against else
+                                                        ": the bag does not re-simulate with its own set"))
+    safety = safety_lines(rec, 'recording') + safety_lines(sim, 're-simulation')
+    for line in safety:
+        print(f'safety: {line}')
     if args.json:
-        Path(args.json).write_text(json.dumps({'bag': str(args.bag), 'against': args.against, 'signals': rows},
-                                              indent=2))
-    return 0
+        try:
+            Path(args.json).write_text(json.dumps({'bag': str(args.bag), 'against': args.against, 'signals': rows,
+                                                   'not_recorded': lacking, 'notes': notes, 'safety': safety},
+                                                  indent=2))
+        except OSError as exc:
+            print(f'gmrt replay: cannot write --json {args.json} ({exc.strerror})', file=sys.stderr)
+            return 2
+    if has_trip(rec) or has_trip(sim):
+        return 1
+    return 0 if same or args.against else 1
 
 
 if __name__ == '__main__':

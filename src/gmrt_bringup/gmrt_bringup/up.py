@@ -525,16 +525,22 @@ def main(argv: list[str] | None = None) -> int:
         sc = load_scenario(args.scenario)
         if args.realtime:
             sc = sc.with_graph(mode='realtime')
-        if args.exchange_rate:
-            sc = sc.with_graph(exchange_rate=args.exchange_rate)
+        if args.exchange_rate is not None:
+            if not 1.0 <= args.exchange_rate <= 1e5:
+                raise ScenarioError(f'--exchange-rate must be in [1, 1e5] Hz, got {args.exchange_rate:g}')
+            sc = sc.with_graph(exchange_rate=float(args.exchange_rate))
         if args.pace is not None:
             if not (math.isfinite(args.pace) and args.pace >= 0):
                 raise ScenarioError(f'--pace must be a finite number >= 0, got {args.pace:g}')
             sc = sc.with_graph(pace=float(args.pace))
         if args.duration is not None:
-            if not args.duration > 0:
-                raise ScenarioError('--duration must be positive')
+            from gmrt_sim.graph_scenario import MAX_DURATION
+            if not 0 < args.duration <= MAX_DURATION:
+                raise ScenarioError(f'--duration must be in (0, {MAX_DURATION:g}] s of sim time, got {args.duration:g}')
             sc = sc.with_(duration=float(args.duration))
+        if sc.duration_problem():
+            raise ScenarioError(f'--duration: {sc.duration_problem()}' if args.duration is not None
+                                else sc.duration_problem())
     except ScenarioError as exc:
         print(f'gmrt up: {exc}', file=sys.stderr)
         return 2

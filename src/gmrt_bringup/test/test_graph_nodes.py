@@ -179,8 +179,12 @@ def test_bad_parameters_refused_at_start(ros):
     spec.params['motor']['R_m'] = -1.0
     with pytest.raises(ConfigError, match='motor.R_m'):
         make_inprocess(spec)
-    with pytest.raises(ConfigError, match="missing key 'motor.R_m'"):
+    with pytest.raises(ConfigError, match="no axis parameters: give the axis set, --ros-args --params-file"):
         PlantNode(parameter_overrides=[])
+    spec.params['motor']['R_m'] = 1.828
+    spec.params['motor']['R_mm'] = spec.params['motor'].pop('R_m')     # misspelled: the library's suggestion
+    with pytest.raises(ConfigError, match=r"unknown key 'motor.R_mm'; did you mean 'motor.R_m'\?$"):
+        make_inprocess(spec)
 
 
 def test_drive_rejects_bad_demand_and_stops_safely_when_silent(ros):

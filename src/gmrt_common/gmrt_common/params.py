@@ -30,31 +30,62 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.schema import ParamSpec, is_group, specs, walk_specs
 
 __all__ = ['ParamError', 'load_params', 'params_from_flat', 'flatten', 'replace', 'to_flat',
-           'write_params', 'read_params_file']
+           'write_params', 'read_params_file', 'read_params_doc', 'suggest']
 
 
 class ParamError(ValueError):
     """A parameter file or value is wrong; the message names the key, the file and the fix."""
 
 
-def read_params_file(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a ROS 2 params file into a flat {dotted key: value} dict (the `/**` section)."""
+#: a good parameter file, named in the fix of a bad one
+EXAMPLE = 'config/azimuth.yaml'
+
+
+def read_params_doc(path: str | os.PathLike) -> dict[str, Any]:
+    """A ROS 2 params file as {node section: flat {dotted key: value}}, every section checked.
+
+    The file must be readable YAML text holding one or more node sections
+    (``/**:``, ``/drive:``), each with a ``ros__parameters:`` mapping; anything else
+    raises :class:`ParamError` in one line naming the file and the fix.
+    """
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParamError(f'{path}: cannot read parameter file ({exc.strerror})') from None
-    try:
-        doc = yamlio.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParamError(f'{path}: not valid YAML: {exc}') from None
-    if not isinstance(doc, dict) or len(doc) != 1:
-        raise ParamError(f"{path}: expected one top-level node section such as '/**:' "
-                         f"holding 'ros__parameters:'")
-    (section, body), = doc.items()
-    if not isinstance(body, dict) or 'ros__parameters' not in body:
-        raise ParamError(f"{path}: section {section!r} has no 'ros__parameters:' mapping")
-    return flatten(body['ros__parameters'], source=str(path))
+        doc = yamlio.load_file(path, 'parameter file', EXAMPLE)
+    except yamlio.YamlFileError as exc:
+        raise ParamError(str(exc)) from None
+    form = "'/**:' holding 'ros__parameters:'"
+    if not isinstance(doc, dict) or not doc:
+        raise ParamError(f'{path}: expected a node section such as {form} (see {EXAMPLE}), got '
+                         f'{type(doc).__name__} {_short(doc)}')
+    out = {}
+    for section, body in doc.items():
+        if not isinstance(body, dict) or 'ros__parameters' not in body:
+            raise ParamError(f"{path}: section {section!r} has no 'ros__parameters:' mapping; expected {form} "
+                             f"(see {EXAMPLE})")
+        extra = sorted(str(k) for k in body if k != 'ros__parameters')
+        if extra:
+            raise ParamError(f"{path}: section {section!r}: unexpected {', '.join(map(repr, extra))} beside "
+                             f"'ros__parameters:' (indent the parameters under it)")
+        params = body['ros__parameters']
+        if params is None:
+            raise ParamError(f"{path}: section {section!r}: 'ros__parameters:' is empty")
+        out[str(section)] = flatten(params, source=f'{path}: section {section!r}')
+    return out
+
+
+def _short(v: Any, n: int = 40) -> str:
+    text = repr(v)
+    return text if len(text) <= n else text[:n] + '...'
+
+
+def read_params_file(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a ROS 2 params file of one axis set into a flat {dotted key: value} dict (the one section)."""
+    sections = read_params_doc(path)
+    if len(sections) != 1:
+        raise ParamError(f"{path}: expected one node section ('/**:') for an axis parameter set, got "
+                         f"{len(sections)}: {', '.join(sections)}")
+    (flat,) = sections.values()
+    return flat
 
 
 def flatten(tree: Any, prefix: str = '', source: str = '<dict>') -> dict[str, Any]:
@@ -76,28 +107,63 @@ def load_params(path: str | os.PathLike, cls: type = AxisParams) -> Any:
     return params_from_flat(read_params_file(path), cls, source=str(path))
 
 
+def suggest(key: str, known) -> str:
+    """"; did you mean 'x'?" for the closest of `known` to a misspelled `key`, else ''."""
+    near = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.6)
+    return f"; did you mean '{near[0]}'?" if near else ''
+
+
+#: more missing keys than this are reported as one line (a file of another kind, or an empty section)
+MANY_MISSING = 5
+
+
+def key_problems(flat: Mapping[str, Any], schema: Mapping[str, ParamSpec], allow_extra: bool = False,
+                 ignore: Any = ()) -> tuple[dict, list[str]]:
+    """({key: checked value}, [problem, ...]) of a flat mapping against a schema: the library's rules.
+
+    Unknown keys get the closest known name; a missing key that an unknown one
+    was suggested for is not reported twice; more than :data:`MANY_MISSING`
+    missing keys make one line. `ignore`: keys that are neither checked nor unknown.
+    """
+    problems, values = [], {}
+    suggested = set()
+    if not allow_extra:
+        for k in flat:
+            if k in schema or k in ignore:
+                continue
+            hint = suggest(k, schema.keys())
+            if hint:
+                suggested.add(hint.split("'")[1])
+            problems.append(f"unknown key '{k}'" + (hint or '; remove it'))
+    missing = [k for k in schema if k not in flat and k not in suggested]
+    if len(missing) > MANY_MISSING:
+        groups = sorted({k.split('.')[0] for k in missing})
+        problems.append(f"{len(missing)} of the {len(schema)} keys are missing (groups {', '.join(groups)}; "
+                        f"first '{missing[0]}'): a parameter file holds the whole set, copy {EXAMPLE} and edit it")
+    else:
+        for key in missing:
+            spec = schema[key]
+            problems.append(f"missing key '{key}' ({spec.unit or spec.kind.__name__}: {spec.doc}); add it")
+    for key, spec in schema.items():
+        if key in flat:
+            try:
+                values[key] = spec.check(flat[key])
+            except ValueError as exc:
+                problems.append(f"key '{key}': {exc}")
+    return values, problems
+
+
+def join_problems(source: str, problems: list[str]) -> str:
+    """'source: problem' for one, 'source:' and one indented line each for several."""
+    return f'{source}: ' + ('\n  '.join([''] + problems) if len(problems) > 1 else problems[0])
+
+
 def params_from_flat(flat: Mapping[str, Any], cls: type = AxisParams, source: str = '<dict>',
                      allow_extra: bool = False) -> Any:
     """Validate a flat {dotted key: value} mapping into a frozen `cls` instance."""
-    schema = specs(cls)
-    problems = []
-    extra = [k for k in flat if k not in schema]
-    if extra and not allow_extra:
-        for k in extra:
-            near = difflib.get_close_matches(k, schema.keys(), n=1)
-            hint = f"; did you mean '{near[0]}'?" if near else '; remove it'
-            problems.append(f"unknown key '{k}'{hint}")
-    values = {}
-    for key, spec in schema.items():
-        if key not in flat:
-            problems.append(f"missing key '{key}' ({spec.unit or spec.kind.__name__}: {spec.doc}); add it")
-            continue
-        try:
-            values[key] = spec.check(flat[key])
-        except ValueError as exc:
-            problems.append(f"key '{key}': {exc}")
+    values, problems = key_problems(flat, specs(cls), allow_extra)
     if problems:
-        raise ParamError(f'{source}: ' + ('\n  '.join([''] + problems) if len(problems) > 1 else problems[0]))
+        raise ParamError(join_problems(source, problems))
     return _build(cls, values, '', source)
 
 
@@ -136,8 +202,7 @@ def replace(p: Any, changes: Mapping[str, Any], source: str = 'replace()') -> An
     flat = to_flat(p)
     for k in changes:
         if k not in flat:
-            near = difflib.get_close_matches(k, flat.keys(), n=1)
-            raise ParamError(f"{source}: unknown key '{k}'" + (f"; did you mean '{near[0]}'?" if near else ''))
+            raise ParamError(f"{source}: unknown key '{k}'" + suggest(k, flat.keys()))
     flat.update(changes)
     return params_from_flat(flat, type(p), source=source)
 

@@ -21,8 +21,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterUninitializedException)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -60,6 +59,7 @@ STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 _TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
           bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
           tuple: ParameterType.PARAMETER_DOUBLE_ARRAY}
+_KIND_NAMES = {float: 'a number', int: 'an integer', bool: 'true or false', str: 'a string', list: 'a list'}
 _PTYPES = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER, bool: Parameter.Type.BOOL,
            str: Parameter.Type.STRING, tuple: Parameter.Type.DOUBLE_ARRAY}
 
@@ -96,6 +96,11 @@ def stamp_ns(t: Time) -> int:
 class GraphNode(Node):
     """A node of the graph: axis parameters declared from the schema, node parameters, status."""
 
+    #: {params file: {section: flat parameters}} of the node's --params-file arguments (set by run_node)
+    params_docs: dict = {}
+    #: node parameters a node declares only in some modes (accepted in a params file in every mode)
+    optional_parameters: tuple = ('realtime_priority',)
+
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
         self.axis = self._declare_axis()
@@ -118,8 +123,26 @@ class GraphNode(Node):
 
     # ----------------------------------------------------------- parameters
     def _declare_axis(self) -> AxisParams:
-        flat, problems = {}, []
-        for key, spec in specs(AxisParams).items():
+        """Declare the axis set from the schema, after checking the overrides with the library's rules."""
+        from gmrt_common.node_params import file_of, is_ros_own
+        from gmrt_common.params import join_problems, key_problems
+        schema = specs(AxisParams)
+        overrides = self._parameter_overrides
+        axis = {k: p.value for k, p in overrides.items()
+                if k in schema or ('.' in k and not is_ros_own(k))}   # node parameters have no dots
+        files = list(self.params_docs)
+        if not axis:
+            raise ConfigError('no axis parameters: give the axis set, --ros-args --params-file config/azimuth.yaml'
+                              + (f" ({', '.join(files)} holds none for node {self.get_name()})" if files else ''))
+        values, problems = key_problems(axis, schema)
+        if problems:
+            located = []
+            for p in problems:
+                key = p.split("'")[1] if "'" in p else ''
+                where = file_of(key, self.params_docs) if key in axis else ''
+                located.append(p + (f' [{where}]' if where and len(files) > 1 else ''))
+            raise ConfigError(join_problems(', '.join(files) or f'node {self.get_name()} parameters', located))
+        for key, spec in schema.items():
             desc = ParameterDescriptor(name=key, type=_TYPES[spec.kind], read_only=True,
                                        description=f'{spec.doc} [{spec.unit or "-"}]'
                                        + (f' one of: {", ".join(spec.choices)}' if spec.choices else ''))
@@ -128,26 +151,21 @@ class GraphNode(Node):
                                                                 step=0.0)]
             elif spec.kind is int and spec.lo is not None and spec.hi is not None:
                 desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
-            try:
-                self.declare_parameter(key, _PTYPES[spec.kind], desc)
-                flat[key] = self.get_parameter(key).value
-            except ParameterUninitializedException:
-                problems.append(f"missing key '{key}' ({spec.unit or spec.kind.__name__}: {spec.doc})")
-            except InvalidParameterTypeException as exc:
-                problems.append(f"key '{key}': wrong type ({exc}); expected {spec.kind.__name__}")
-            except InvalidParameterValueException as exc:
-                problems.append(f"key '{key}': {exc}; range [{spec.lo}, {spec.hi}] {spec.unit}")
-        if problems:
-            raise ConfigError('axis parameters (give a params file: --ros-args --params-file config/azimuth.yaml):'
-                              + ''.join(f'\n  {p}' for p in problems))
+            # the library's value (an integer where a number is due is a number, as load_params reads it)
+            v = values[key]
+            overrides[key] = Parameter(key, value=list(v) if isinstance(v, tuple) else v)
+            self.declare_parameter(key, _PTYPES[spec.kind], desc)
         try:
-            return params_from_flat(flat, AxisParams, source=f'node {self.get_name()} parameters')
+            return params_from_flat(values, AxisParams, source=', '.join(files) or f'node {self.get_name()} parameters')
         except ParamError as exc:
             raise ConfigError(str(exc)) from None
 
     def node_param(self, name: str, default: Any, doc: str, unit: str = '', lo: float | None = None,
                    hi: float | None = None, read_only: bool = True, choices: tuple | None = None) -> Any:
         kind = type(default)
+        given = self._parameter_overrides.get(name)
+        if kind is float and given is not None and type(given.value) is int:
+            self._parameter_overrides[name] = Parameter(name, value=float(given.value))   # as the library reads it
         desc = ParameterDescriptor(name=name, read_only=read_only,
                                    description=f'{doc} [{unit or "-"}]'
                                    + (f' one of: {", ".join(choices)}' if choices else ''))
@@ -157,13 +175,32 @@ class GraphNode(Node):
             desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
         try:
             value = self.declare_parameter(name, default, desc).value
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            raise ConfigError(f"parameter '{name}': {exc}") from None
+        except InvalidParameterTypeException:
+            got = self._parameter_overrides[name].value
+            raise ConfigError(f"parameter '{name}': expected {_KIND_NAMES.get(kind, kind.__name__)}, got {got!r}"
+                              + self._where(name)) from None
+        except InvalidParameterValueException:
+            got = self._parameter_overrides[name].value
+            raise ConfigError(f"parameter '{name}': {got!r} is outside [{lo:g}, {hi:g}] {unit}" + self._where(name)) \
+                from None
         if choices and value not in choices:
-            raise ConfigError(f"parameter '{name}' must be one of {', '.join(choices)}, got {value!r}")
+            raise ConfigError(f"parameter '{name}' must be one of {', '.join(choices)}, got {value!r}" + self._where(name))
         if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError(f"parameter '{name}' is not finite")
+            raise ConfigError(f"parameter '{name}' is not finite" + self._where(name))
         return value
+
+    def _where(self, name: str) -> str:
+        from gmrt_common.node_params import file_of
+        where = file_of(name, self.params_docs)
+        return f' (in {where})' if where else ''
+
+    def check_unknown_parameters(self) -> None:
+        """Refuse overrides no parameter of this node declares (as the library refuses unknown keys)."""
+        from gmrt_common.node_params import unknown_node_parameters
+        problems = unknown_node_parameters(self._parameter_overrides, self._parameters, self.get_name(),
+                                           self.params_docs, self.optional_parameters)
+        if problems:
+            raise ConfigError('\n  '.join([''] + problems) if len(problems) > 1 else problems[0])
 
     def on_shutdown(self) -> None:
         """Called once when the node stops (publish a last status, close files)."""
@@ -226,12 +263,36 @@ class GraphNode(Node):
             g.fault = False
 
 
+def _exe_name(args: list[str]) -> str:
+    return os.path.basename(args[0]) if args else 'node'
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: Callable | None = None) -> int:
-    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM), exit 0; a configuration error exits 2."""
-    rclpy.init(args=args if args is not None else sys.argv)
+    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM), exit 0; a configuration error exits 2.
+
+    Bad input is one line naming the file or parameter and the fix: every --params-file is checked
+    before rcl reads it (:mod:`gmrt_common.node_params`), the overrides with the library's rules, and
+    an override the node does not declare is refused.
+    """
+    from gmrt_common.node_params import check_files, check_overrides, params_files
+    args = list(args if args is not None else sys.argv)
+    label = _exe_name(args)
+    try:
+        GraphNode.params_docs = check_files(params_files(args))
+        check_overrides(args)
+    except ParamError as exc:
+        print(f'[{label}] configuration error: {exc}', file=sys.stderr)
+        return 2
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:   # noqa: BLE001 - rcl's RCLError for arguments it cannot parse
+        print(f'[{label}] cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = factory()
+        if isinstance(node, GraphNode):
+            node.check_unknown_parameters()
         prof = None
         if os.environ.get('GMRT_PROFILE_DIR'):
             import cProfile
@@ -247,11 +308,15 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
                 prof.disable()
                 prof.dump_stats(os.path.join(os.environ['GMRT_PROFILE_DIR'], f'{node.get_name()}.prof'))
     except ConfigError as exc:
-        print(f'[{getattr(node, "get_name", lambda: "node")()}] configuration error: {exc}', file=sys.stderr)
+        print(f'[{getattr(node, "get_name", lambda: label)()}] configuration error: {exc}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except Exception:   # noqa: BLE001 - report and fail
+    except Exception:   # noqa: BLE001 - report and fail, unless it is the shutdown itself
+        if not rclpy.ok():
+            # Ctrl-C / SIGTERM shut the context down while the node was waiting: rcl then fails the wait
+            # set ("failed to initialize wait set"); that is the requested stop, not an error
+            return 0
         traceback.print_exc()
         return 1
     finally:
@@ -260,7 +325,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
                 node.on_shutdown()
             except Exception:   # noqa: BLE001
                 pass
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except Exception:   # noqa: BLE001 - the context may be gone already
+                pass
         if rclpy.ok():
             rclpy.shutdown()
     return 0

@@ -6,11 +6,20 @@ PyYAML follows YAML 1.1, where a float needs a dot and a signed exponent
 """
 from __future__ import annotations
 
+import os
 import re
+from pathlib import Path
 
 import yaml
 
-__all__ = ['Loader', 'safe_load']
+__all__ = ['Loader', 'safe_load', 'load_file', 'YamlFileError', 'MAX_BYTES']
+
+#: a parameter set or a scenario is a few kB; anything this large is not one (and would take long to parse)
+MAX_BYTES = 16 * 1024 * 1024
+
+
+class YamlFileError(ValueError):
+    """A YAML file cannot be read or parsed; the message is one line naming the file and the fix."""
 
 
 class Loader(yaml.SafeLoader):
@@ -30,3 +39,50 @@ Loader.add_implicit_resolver(
 def safe_load(stream):
     """Parse one YAML document with :class:`Loader` (plain Python objects only)."""
     return yaml.load(stream, Loader=Loader)   # noqa: S506 - Loader is a SafeLoader
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    mark = getattr(exc, 'problem_mark', None)
+    what = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+    return f'{what} at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else what
+
+
+def load_file(path: str | os.PathLike, what: str = 'YAML file', example: str = '') -> object:
+    """Read and parse one YAML file; every way it can be wrong is one :class:`YamlFileError` line.
+
+    Checked: the path exists, is a file (not a directory), is readable, is at most
+    :data:`MAX_BYTES`, is UTF-8 text (not a binary file), is not empty, and parses.
+    `what` names the file's role ('parameter file', 'scenario'); `example` names a good one for the fix.
+    """
+    path = Path(path)
+    see = f' (see {example})' if example else ''
+    if not path.exists():
+        raise YamlFileError(f'{path}: no such {what}; check the path{see}')
+    if path.is_dir():
+        raise YamlFileError(f'{path}: is a directory, not a {what}; give the .yaml file itself{see}')
+    try:
+        size = path.stat().st_size
+        if size > MAX_BYTES:
+            raise YamlFileError(f'{path}: {size / 1e6:.0f} MB is too large for a {what} '
+                                f'(at most {MAX_BYTES / 1e6:.0f} MB); is it the right file?{see}')
+        data = path.read_bytes()
+    except PermissionError:
+        raise YamlFileError(f'{path}: permission denied reading the {what}; check its permissions (chmod u+r)') \
+            from None
+    except OSError as exc:
+        raise YamlFileError(f'{path}: cannot read the {what} ({exc.strerror or exc})') from None
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise YamlFileError(f'{path}: not a text file (byte {exc.start} is not UTF-8): a {what} is YAML text'
+                            f'{see}') from None
+    if '\x00' in text:
+        raise YamlFileError(f'{path}: not a text file (it holds NUL bytes): a {what} is YAML text{see}')
+    if not text.strip() or all(not ln.strip() or ln.lstrip().startswith('#') for ln in text.splitlines()):
+        raise YamlFileError(f'{path}: the {what} is empty{see}')
+    try:
+        return safe_load(text)
+    except yaml.YAMLError as exc:
+        raise YamlFileError(f'{path}: not valid YAML: {_yaml_problem(exc)}') from None
+    except RecursionError:
+        raise YamlFileError(f'{path}: not valid YAML: nested too deeply') from None

@@ -57,8 +57,8 @@ def test_misspelled_key_suggests_the_right_one(config_dir, tmp_path):
     with pytest.raises(ParamError) as e:
         load_params(f)
     msg = str(e.value)
-    assert "unknown key 'motor.R_n'" in msg and "did you mean 'motor.R_m'" in msg
-    assert "missing key 'motor.R_m'" in msg
+    assert "unknown key 'motor.R_n'" in msg and "did you mean 'motor.R_m'" in msg and str(f) in msg
+    assert 'missing' not in msg and '\n' not in msg    # one line: the suggestion covers the missing key
 
 
 @pytest.mark.parametrize('value', ['.nan', '.inf', '-.inf'])
@@ -96,7 +96,7 @@ def test_not_a_params_file(tmp_path):
         load_params(_write(tmp_path, 'motor:\n  R_m: 1\n'))
     with pytest.raises(ParamError, match='not valid YAML'):
         load_params(_write(tmp_path, '/**: [\n'))
-    with pytest.raises(ParamError, match='cannot read'):
+    with pytest.raises(ParamError, match='no such parameter file'):
         load_params(tmp_path / 'nope.yaml')
 
 

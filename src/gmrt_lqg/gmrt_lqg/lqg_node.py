@@ -9,6 +9,10 @@ lqg/demand every tick; the drive uses it when its parameter `controller` is lqg.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('lqg')   # Ctrl-C while the imports below load: one line, no traceback
+
 from gmrt_common.graph import make_controller
 from gmrt_common.ros_node import run_node, spin_hot
 from gmrt_position_loop.controller_node import ControllerNode

@@ -36,17 +36,14 @@ from gmrt_common.discrete import discretize
 from gmrt_common.kernel import Config, advance
 from gmrt_plant.mechanics import STATES, mechanics_block, motor_only_block
 from gmrt_common.quantizers import encoder_lsb
+from gmrt_plant.interlocks import (INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_HIGH,
+                                   INTERLOCK_FINAL_LIMIT_LOW, INTERLOCK_INPUT_FAULT, INTERLOCK_OVERSPEED)
+from gmrt_plant.interlocks import LATCHED as _LATCHED
 
 __all__ = ['PlantCore', 'PlantMeasurement', 'INPUTS', 'OUTPUTS', 'plant_system', 'rest_state',
            'INTERLOCK_OVERSPEED', 'INTERLOCK_FINAL_LIMIT_LOW', 'INTERLOCK_FINAL_LIMIT_HIGH',
            'INTERLOCK_CURRENT_LIMIT', 'INTERLOCK_INPUT_FAULT']
 
-INTERLOCK_OVERSPEED = 1
-INTERLOCK_FINAL_LIMIT_LOW = 2
-INTERLOCK_FINAL_LIMIT_HIGH = 4
-INTERLOCK_CURRENT_LIMIT = 8
-INTERLOCK_INPUT_FAULT = 16
-_LATCHED = INTERLOCK_OVERSPEED | INTERLOCK_FINAL_LIMIT_LOW | INTERLOCK_FINAL_LIMIT_HIGH
 
 #: inputs of the plant sub-system: armature current (A), friction, wind, backlash offset (N m)
 INPUTS = ('I_a', 'tau_f', 'tau_w', 'tau_bl')

@@ -16,6 +16,10 @@ The physics is :class:`gmrt_plant.plant_core.PlantLogic`.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('plant')   # Ctrl-C while the imports below load: one line, no traceback
+
 import gc
 import math
 import time

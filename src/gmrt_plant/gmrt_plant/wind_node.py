@@ -8,6 +8,10 @@ seconds ahead of /clock.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('wind')   # Ctrl-C while the imports below load: one line, no traceback
+
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, seconds

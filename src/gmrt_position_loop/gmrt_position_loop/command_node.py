@@ -12,6 +12,10 @@ step, log sine sweep (eq 2.21-2.22), single sines, PRBS; see
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('command_source')   # Ctrl-C while the imports below load: one line, no traceback
+
 import yaml
 
 from gmrt_common import yamlio

@@ -182,6 +182,9 @@ class Prbs:
         return np.where(tau >= 0.0, self.amplitude * seq[k], 0.0)
 
 
+#: fields that must be > 0 (frequencies, durations)
+_POSITIVE = {'f0', 'fT', 'T', 'bit_time', 'rise'}
+
 _KINDS = {'zero': Zero, 'hold': Hold, 'step': Step, 'ramp': Ramp, 'velocity_step': VelocityStep,
           'ramp_step': RampStep, 'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs}
 
@@ -205,13 +208,24 @@ def from_spec(spec: dict | None):
             raise ValueError("command 'sum' needs a non-empty list 'parts'")
         return Sum(tuple(from_spec(p) for p in parts))
     if kind not in _KINDS:
-        raise ValueError(f"command kind {kind!r} is not one of {', '.join(_KINDS)}")
+        import difflib
+        near = difflib.get_close_matches(str(kind), list(_KINDS) + ['sum'], n=1)
+        raise ValueError(f"command kind {kind!r} is not one of {', '.join(list(_KINDS) + ['sum'])}"
+                         + (f"; did you mean '{near[0]}'?" if near else ''))
     cls = _KINDS[kind]
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(spec) - names
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(spec) - set(fields)
     if unknown:
-        raise ValueError(f"command {kind!r}: unknown field(s) {', '.join(sorted(unknown))}; "
-                         f"allowed: {', '.join(sorted(names))}")
+        import difflib
+        hints = [f"'{k}'" + (f" (did you mean '{m[0]}'?)" if (m := difflib.get_close_matches(str(k), fields, n=1))
+                             else '') for k in sorted(unknown, key=str)]
+        raise ValueError(f"command {kind!r}: unknown field(s) {', '.join(hints)}; allowed: {', '.join(sorted(fields))}")
+    for name, v in spec.items():
+        want = fields[name].type
+        if want in ('float', float) and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise ValueError(f'command {kind!r}: field {name} must be a number, got {v!r}')
+        if want in ('int', int) and (isinstance(v, bool) or not isinstance(v, int)):
+            raise ValueError(f'command {kind!r}: field {name} must be an integer, got {v!r}')
     try:
         obj = cls(**spec)
     except (TypeError, ValueError) as exc:
@@ -220,4 +234,10 @@ def from_spec(spec: dict | None):
         v = getattr(obj, f.name)
         if isinstance(v, float) and not math.isfinite(v):
             raise ValueError(f'command {kind!r}: field {f.name} is not finite ({v})')
+        if f.name in _POSITIVE and not v > 0:
+            raise ValueError(f'command {kind!r}: field {f.name} must be positive, got {v!r}')
+        if f.name == 'frequency' and v < 0:
+            raise ValueError(f'command {kind!r}: field frequency must be >= 0 Hz, got {v!r}')
+    if isinstance(obj, Prbs) and obj.order not in Prbs._TAPS:
+        raise ValueError(f"command 'prbs': field order must be one of {sorted(Prbs._TAPS)}, got {obj.order}")
     return obj

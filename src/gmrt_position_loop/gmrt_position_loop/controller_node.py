@@ -19,6 +19,10 @@ in. Real time: on the encoder sample, with the latest of the others.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('position_loop')   # Ctrl-C while the imports below load: one line, no traceback
+
 import math
 import time
 

@@ -41,17 +41,24 @@ import math
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from gmrt_common import yamlio
 from gmrt_common.axis_params import AxisParams
-from gmrt_common.params import ParamError, load_params, replace
+from gmrt_common.params import ParamError, load_params, replace, suggest
 from gmrt_position_loop.commands import from_spec
 
 __all__ = ['GraphSettings', 'GraphScenario', 'load_scenario', 'scenario_from_dict', 'ALL_NODES',
            'ScenarioError']
 
 ALL_NODES = ('plant', 'drive', 'position_loop', 'lqg', 'command_source', 'wind')
+
+
+#: the longest run a scenario may ask for (s of sim time): 11.6 days; a longer one is a typo, not a test
+MAX_DURATION = 1e6
+
+#: graph settings that are numbers: (lowest, highest, unit)
+_GRAPH_NUMBERS = {'exchange_rate': (1.0, 1e5, 'Hz'), 'state_rate': (0.1, 1e5, 'Hz'), 'wind_rate': (0.1, 1e5, 'Hz'),
+                  'clock_rate': (0.1, 1e5, 'Hz'), 'current_limit': (0.1, 1e4, 'A'),
+                  'input_timeout': (0.01, 3600.0, 's'), 'pace': (0.0, 1e6, 'sim s per wall s (0: unpaced)')}
 
 
 class ScenarioError(ValueError):
@@ -112,29 +119,70 @@ class GraphScenario:
     def has(self, node: str) -> bool:
         return node in self.graph.nodes
 
+    def duration_problem(self) -> str:
+        """'' if the duration is a whole number of exchange periods (the plant's grid), else why not."""
+        period = round(1e9 / self.graph.exchange_rate)
+        n = round(self.duration * 1e9)
+        if period > 0 and n % period == 0:
+            return ''
+        lo = n // period * period / 1e9
+        return (f'duration {self.duration:g} s is not a whole number of exchange periods '
+                f'({period / 1e6:g} ms at graph.exchange_rate {self.graph.exchange_rate:g} Hz); use '
+                + (f'{lo:g} or ' if lo > 0 else '') + f'{lo + period / 1e9:g} s')
+
+    def start_angle(self) -> float:
+        """Axis angle at t = 0 (rad): theta0 at rest, the reference's start when tracking."""
+        if self.initial == 'tracking':
+            ref = from_spec(self.reference)
+            if hasattr(ref, 'start'):
+                return float(ref(0.0))
+        return float(self.theta0)
+
+    def travel_problem(self, params_source: str | None = None) -> str:
+        """'' if the run starts inside the axis travel, else why not (the final limit switch would trip).
+        `params_source`: where the parameter set came from (default: the scenario's params file)."""
+        lim, th = self.params.limits, self.start_angle()
+        if lim.travel_min <= th <= lim.travel_max:
+            return ''
+        side = 'travel_min' if th < lim.travel_min else 'travel_max'
+        return (f'the run starts at {math.degrees(th):.4g} deg, outside the axis travel '
+                f'[{math.degrees(lim.travel_min):.4g}, {math.degrees(lim.travel_max):.4g}] deg '
+                f'(limits.{side} of {params_source or self.params_file}): the final limit switch trips as soon as the axis moves '
+                f'outward')
+
+
+#: a good scenario, named in the fix of a bad one
+EXAMPLE = 'config/scenarios/velocity_step.yaml'
+
 
 def load_scenario(path: str | Path) -> GraphScenario:
     path = Path(path)
     try:
-        doc = yamlio.safe_load(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f'{path}: cannot read scenario ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f'{path}: not valid YAML: {exc}') from None
+        doc = yamlio.load_file(path, 'scenario', EXAMPLE)
+    except yamlio.YamlFileError as exc:
+        raise ScenarioError(str(exc)) from None
     return scenario_from_dict(doc, base=path.parent, source=str(path))
+
+
+def _unknown(source: str, where: str, extra, known) -> ScenarioError:
+    """One line per unknown key with the closest allowed one (as the parameter files do)."""
+    items = [f"unknown key '{where}{k}'" + (suggest(str(k), known) or f"; allowed: {', '.join(sorted(known))}")
+             for k in sorted(extra, key=str)]
+    return ScenarioError(f'{source}: ' + '; '.join(items))
 
 
 def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
                        params: AxisParams | None = None) -> GraphScenario:
     """Validate a scenario mapping. `params`: use this parameter set instead of the file's (replay --against)."""
     if not isinstance(doc, dict):
-        raise ScenarioError(f'{source}: expected a mapping of scenario keys')
+        raise ScenarioError(f'{source}: expected a mapping of scenario keys (name, params, duration, ...; see '
+                            f'{EXAMPLE}), got {type(doc).__name__}')
     doc = copy.deepcopy(doc)
     known = {'name', 'description', 'params', 'overrides', 'duration', 'initial', 'theta0', 'controller',
              'switches', 'reference', 'test_input', 'wind', 'graph'}
     extra = set(doc) - known
     if extra:
-        raise ScenarioError(f'{source}: unknown key(s) {", ".join(sorted(extra))}; allowed: {", ".join(sorted(known))}')
+        raise _unknown(source, '', extra, known)
 
     def need(key, kind, default=None):
         if key not in doc:
@@ -163,15 +211,18 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     except ParamError as exc:
         raise ScenarioError(str(exc)) from None
     duration = need('duration', float)
-    if duration <= 0:
-        raise ScenarioError(f"{source}: 'duration' must be positive, got {duration}")
+    if not 0 < duration <= MAX_DURATION:
+        raise ScenarioError(f"{source}: 'duration' must be in (0, {MAX_DURATION:g}] s of sim time, got {duration:g}")
     initial = need('initial', str, 'rest')
     if initial not in ('rest', 'tracking'):
         raise ScenarioError(f"{source}: 'initial' must be rest or tracking, got {initial!r}")
     g = doc.get('graph') or {}
     if not isinstance(g, dict):
         raise ScenarioError(f"{source}: 'graph' must be a mapping")
-    ctrls = tuple(g.get('controllers', ('position_loop', 'lqg')))
+    ctrls = g.get('controllers', ('position_loop', 'lqg'))
+    if not isinstance(ctrls, (list, tuple)):
+        raise ScenarioError(f"{source}: graph.controllers must be a list of names, got {ctrls!r}")
+    ctrls = tuple(ctrls)
     if not ctrls or len(set(ctrls)) != len(ctrls) or 'none' in ctrls or \
             not all(isinstance(c, str) and c.isidentifier() for c in ctrls):
         raise ScenarioError(f"{source}: graph.controllers must be distinct names (not 'none'), got {list(ctrls)}")
@@ -185,7 +236,10 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
             raise ScenarioError(f"{source}: switches[{i}] must be {{t: seconds, controller: name}}")
         if sw['controller'] not in allowed:
             raise ScenarioError(f"{source}: switches[{i}].controller must be one of {', '.join(allowed)}")
-        switches.append((float(sw['t']), str(sw['controller'])))
+        t_sw = sw['t']
+        if isinstance(t_sw, bool) or not isinstance(t_sw, (int, float)) or not 0 <= t_sw < duration:
+            raise ScenarioError(f"{source}: switches[{i}].t must be a time in [0, {duration:g}) s, got {t_sw!r}")
+        switches.append((float(t_sw), str(sw['controller'])))
     for key in ('reference', 'test_input'):
         spec = doc.get(key) or {'kind': 'zero'}
         try:
@@ -197,14 +251,35 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     if wind is not None:
         req = {'mean_speed', 'turbulence', 'torque_coefficient', 'seed'}
         if not isinstance(wind, dict) or set(wind) != req:
-            raise ScenarioError(f"{source}: 'wind' must have exactly the keys {', '.join(sorted(req))}")
+            got = sorted(map(str, wind)) if isinstance(wind, dict) else repr(wind)
+            raise ScenarioError(f"{source}: 'wind' must have exactly the keys {', '.join(sorted(req))} "
+                                f"(or be null), got {got}")
+        for key, lo, hi in (('mean_speed', 0.0, 100.0), ('turbulence', 0.0, 10.0),
+                            ('torque_coefficient', 0.0, 1e9)):
+            v = wind[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
+                raise ScenarioError(f"{source}: wind.{key} must be a number in [{lo:g}, {hi:g}], got {v!r}")
+        if isinstance(wind['seed'], bool) or not isinstance(wind['seed'], int) or not 0 <= wind['seed'] < 2**32:
+            raise ScenarioError(f"{source}: wind.seed must be an integer in [0, 2**32), got {wind['seed']!r}")
     g = dict(g)
     fields = {f.name: f for f in dataclasses.fields(GraphSettings)}
     bad = set(g) - set(fields)
     if bad:
-        raise ScenarioError(f"{source}: graph: unknown key(s) {', '.join(sorted(bad))}; allowed: {', '.join(fields)}")
+        raise _unknown(source, 'graph.', bad, fields)
     g['controllers'] = ctrls
+    for key, (lo, hi, unit) in _GRAPH_NUMBERS.items():
+        if key in g:
+            v = g[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
+                raise ScenarioError(f"{source}: graph.{key} must be a number in [{lo:g}, {hi:g}] {unit}, got {v!r}")
+            g[key] = float(v)
+    for key in ('mode', 'tacho_mode'):
+        if key in g and not isinstance(g[key], str):
+            raise ScenarioError(f"{source}: graph.{key} must be a string, got {g[key]!r}")
     if 'nodes' in g:
+        if not isinstance(g['nodes'], (list, tuple)) or not all(isinstance(n, str) for n in g['nodes']):
+            raise ScenarioError(f"{source}: graph.nodes must be a list of node names ({', '.join(ALL_NODES)}), "
+                                f"got {g['nodes']!r}")
         g['nodes'] = tuple(g['nodes'])
         unknown = set(g['nodes']) - set(ALL_NODES)
         if unknown:
@@ -223,9 +298,15 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
                             f"as it goes), got {settings.pace!r}")
     if wind is not None and 'wind' not in settings.nodes:
         raise ScenarioError(f"{source}: 'wind' is set but graph.nodes has no wind node")
-    return GraphScenario(name=name, description=str(doc.get('description', '')), params_file=str(ppath),
+    sc = GraphScenario(name=name, description=str(doc.get('description', '')), params_file=str(ppath),
                          overrides=dict(overrides), params=p, duration=duration, initial=initial,
                          theta0=need('theta0', float, 0.0) if 'theta0' in doc else 0.0,
                          controller=controller, switches=tuple(switches), reference=dict(doc['reference']),
                          test_input=dict(doc['test_input']), wind=None if wind is None else dict(wind),
                          graph=settings, source=source)
+    if sc.duration_problem():
+        raise ScenarioError(f'{source}: {sc.duration_problem()}')
+    problem = sc.travel_problem()
+    if problem and params is None:
+        raise ScenarioError(f'{source}: {problem}; start inside it (theta0, or the reference\'s start)')
+    return sc

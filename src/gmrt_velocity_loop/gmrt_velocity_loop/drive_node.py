@@ -24,6 +24,10 @@ measurement k arrives, with the latest inputs; a demand older than
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('drive')   # Ctrl-C while the imports below load: one line, no traceback
+
 import gc
 import time
 
