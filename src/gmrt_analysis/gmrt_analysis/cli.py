@@ -6,6 +6,7 @@ function takes the remaining argv and returns an exit code.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 COMMANDS = {
@@ -69,7 +70,25 @@ def main(argv: list[str] | None = None) -> int:
                     print(f'gmrt {key}: not available in this build ({exc.name} is missing)', file=sys.stderr)
                     return 2
                 raise
-            return int(getattr(mod, func)(argv[n:]) or 0)
+            from gmrt_common.errors import InputError
+            try:
+                return int(getattr(mod, func)(argv[n:]) or 0)
+            except InputError as exc:         # bad input: one line, never a traceback
+                print(f'gmrt {key}: {exc}', file=sys.stderr)
+                return 2
+            except BrokenPipeError:           # `gmrt ... | head`: the reader has what it wanted
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                return 141
+            except OSError as exc:            # a path to read or write that the machine refuses
+                where = ' -> '.join(str(p) for p in (exc.filename, exc.filename2) if p) or 'a file'
+                if isinstance(exc, (FileExistsError, NotADirectoryError)):
+                    fix = 'a file is in the way of an output directory; give another --out'
+                elif isinstance(exc, PermissionError):
+                    fix = 'permission denied; check its permissions or give another path'
+                else:
+                    fix = f'{exc.strerror or exc} (check the path, its permissions and the free space)'
+                print(f'gmrt {key}: {where}: {fix}', file=sys.stderr)
+                return 2
     group = argv[0]
     if group in _groups():
         if len(argv) == 1 or argv[1] in ('-h', '--help'):

@@ -24,6 +24,8 @@ from typing import Any, Iterable
 import numpy as np
 import yaml
 
+from gmrt_common.errors import InputError
+
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
            'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class', 'BagError', 'resolve_bag', 'recover_command',
            'CUSTOM_SIDECAR']
@@ -33,7 +35,7 @@ __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data'
 CUSTOM_SIDECAR = 'gmrt_custom.yaml'
 
 
-class BagError(ValueError):
+class BagError(InputError):
     """A bag cannot be used; the message is one line naming the bag and the fix."""
 
 

@@ -308,39 +308,57 @@ def _topic_hz(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='ros2', description='ros2 (gmrt-servo shim: run, param, node list, topic list|echo|hz)')
-    sub = ap.add_subparsers(dest='command', required=True)
-    r = sub.add_parser('run', help='run an executable of a package')
+    fmt = argparse.RawDescriptionHelpFormatter
+    ap = argparse.ArgumentParser(prog='ros2', formatter_class=fmt,
+                                 description='ros2: the gmrt-servo shim (no ros2cli is installed).\nThe commands '
+                                             'below behave as ros2cli\'s, with its output and exit codes.',
+                                 epilog='ros2 COMMAND --help and ros2 COMMAND VERB --help describe each one.')
+    sub = ap.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    r = sub.add_parser('run', help='run an executable of a package (ros2 run PKG EXE [--ros-args ...])',
+                       description='run <prefix>/lib/PKG/EXE of a package found through the ament index, with the '
+                                   'arguments after it (e.g. --ros-args --params-file config/azimuth.yaml)')
     r.add_argument('--prefix', help='prefix command, e.g. "gdb -ex run --args"')
-    r.add_argument('package')
-    r.add_argument('executable')
-    r.add_argument('argv', nargs=argparse.REMAINDER)
-    p = sub.add_parser('param', help='parameters of a running node')
-    psub = p.add_subparsers(dest='verb', required=True)
-    for verb, extra in (('list', []), ('get', ['name']), ('describe', ['name']), ('set', ['name', 'value'])):
-        q = psub.add_parser(verb)
-        q.add_argument('node')
+    r.add_argument('package', help='package name, e.g. gmrt_plant')
+    r.add_argument('executable', help='executable of the package, e.g. plant')
+    r.add_argument('argv', nargs=argparse.REMAINDER, help='arguments for the executable')
+    p = sub.add_parser('param', help='list, get, set or describe the parameters of a running node',
+                       description='the parameters of a running node, over its rcl_interfaces services')
+    psub = p.add_subparsers(dest='verb', required=True, metavar='VERB')
+    verbs = {'list': ('the parameter names of a node', []),
+             'get': ('the value of one parameter', ['name']),
+             'describe': ('type, description, range and read-only flag of a parameter', ['name']),
+             'set': ('set a parameter (the value is parsed as YAML, as ros2cli does: 1.0 double, 1 integer, '
+                     'true bool, [1.0, 2.0] array, else string)', ['name', 'value'])}
+    for verb, (what, extra) in verbs.items():
+        q = psub.add_parser(verb, help=what, description=what)
+        q.add_argument('node', help='node name, e.g. /drive')
         for e in extra:
-            q.add_argument(e)
+            q.add_argument(e, help={'name': 'parameter name, e.g. controller', 'value': 'the new value'}[e])
         q.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the node (default 5)')
-    n = sub.add_parser('node')
-    nsub = n.add_subparsers(dest='verb', required=True)
-    nl = nsub.add_parser('list')
-    nl.add_argument('--spin-time', type=float, default=3.0)
-    nl.add_argument('--timeout', type=float, default=5.0)
-    t = sub.add_parser('topic')
-    tsub = t.add_subparsers(dest='verb', required=True)
-    tl = tsub.add_parser('list')
-    tl.add_argument('-t', '--show-types', action='store_true')
-    tl.add_argument('--spin-time', type=float, default=3.0)
-    tl.add_argument('--timeout', type=float, default=5.0)
-    te = tsub.add_parser('echo', help='print the messages of a topic (YAML)')
-    te.add_argument('topic')
+    n = sub.add_parser('node', help='list the running nodes', description='the nodes of the ROS graph')
+    nsub = n.add_subparsers(dest='verb', required=True, metavar='VERB')
+    nl = nsub.add_parser('list', help='the fully qualified names of the running nodes',
+                         description='the fully qualified names of the running nodes')
+    nl.add_argument('--spin-time', type=float, default=3.0, help='seconds to discover the graph (default 3)')
+    nl.add_argument('--timeout', type=float, default=5.0, help='seconds to wait at most (default 5)')
+    t = sub.add_parser('topic', help='list topics, print their messages, measure their rate',
+                       description='the topics of the ROS graph')
+    tsub = t.add_subparsers(dest='verb', required=True, metavar='VERB')
+    tl = tsub.add_parser('list', help='the topics of the graph (-t: with their types)',
+                         description='the topics of the graph')
+    tl.add_argument('-t', '--show-types', action='store_true', help='show each topic\'s message type')
+    tl.add_argument('--spin-time', type=float, default=3.0, help='seconds to discover the graph (default 3)')
+    tl.add_argument('--timeout', type=float, default=5.0, help='seconds to wait at most (default 5)')
+    te = tsub.add_parser('echo', help='print the messages of a topic (YAML)',
+                         description='print the messages of a topic as YAML, in ros2cli\'s layout')
+    te.add_argument('topic', help='topic name, e.g. /plant/state')
     te.add_argument('--once', action='store_true', help='print one message and exit')
     te.add_argument('--no-arr', action='store_true', help='print array fields as their size only')
     te.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the topic (default 5)')
-    th = tsub.add_parser('hz', help='wall-clock rate of a topic (at the default pace 1 this is the sim rate)')
-    th.add_argument('topic')
+    th = tsub.add_parser('hz', help='wall-clock rate of a topic (at the default pace 1 this is the sim rate)',
+                         description='the rate at which a topic\'s messages arrive (wall clock), printed each '
+                                     'second as ros2cli does')
+    th.add_argument('topic', help='topic name, e.g. /plant/measurement')
     th.add_argument('--window', '-w', type=int, default=10000, help='messages in the window (default 10000)')
     th.add_argument('--duration', type=float, help='stop after this many seconds (default: Ctrl-C)')
     th.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the topic (default 5)')

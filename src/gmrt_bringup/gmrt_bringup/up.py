@@ -180,6 +180,28 @@ def _child_setup(niceness: int = 0) -> None:
         pass
 
 
+def exit_reason(code: int | None) -> str:
+    """What a node's exit status says, in words (the status itself in brackets)."""
+    if code is None:
+        return 'still running'
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f'signal {-code}'
+        why = {signal.SIGKILL: 'killed from outside gmrt up (kill -9), or by the kernel when memory ran out '
+                               '(see `dmesg`)',
+               signal.SIGTERM: 'terminated from outside gmrt up',
+               signal.SIGINT: 'interrupted from outside gmrt up',
+               signal.SIGSEGV: 'crashed (segmentation fault)',
+               signal.SIGABRT: 'aborted (a failed assertion in a C library)'}.get(-code, 'killed by a signal')
+        return f'{why} [{name}, exit status {code}]'
+    return {0: 'exited by itself before the end of the run [exit status 0]',
+            1: 'failed with an error [exit status 1]',
+            2: 'refused its configuration [exit status 2]',
+            130: 'interrupted while starting [exit status 130]'}.get(code, f'exited with status {code}')
+
+
 class GraphLaunch:
     """Start, watch, record and stop one scenario's processes."""
 
@@ -233,6 +255,12 @@ class GraphLaunch:
         except OSError:
             return ''
         return '\n'.join('    ' + ln for ln in lines[-n:])
+
+    def log_lines(self, name: str) -> str:
+        """The end of a node's log, or where its (empty) log is."""
+        text = self.tail(name)
+        path = self.run_dir / f'{name}.log'
+        return f'; the end of its log ({path}):\n{text}' if text.strip() else f'; its log {path} is empty'
 
     def stop_processes(self, grace: float = 6.0) -> dict[str, int]:
         for p in self.procs.values():
@@ -444,7 +472,7 @@ class GraphLaunch:
             dead = self.dead()
             if dead:
                 for n, code in dead:
-                    self.log(f'node {n} exited with code {code} during start-up:\n{self.tail(n)}')
+                    self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
                 self.stop_reason = f'node {dead[0][0]} died during start-up'
                 return False
             have = {n for n, _ in node.get_node_names_and_namespaces()}
@@ -492,7 +520,7 @@ class GraphLaunch:
             dead = self.dead()
             if dead:
                 for n, code in dead:
-                    self.log(f'node {n} died (exit code {code}):\n{self.tail(n)}')
+                    self.log(f'node {n} died: {exit_reason(code)}{self.log_lines(n)}')
                 self.stop_reason = f'node {dead[0][0]} died'
                 return 1
             if self.sim_ns >= end_ns:

@@ -26,6 +26,7 @@ from typing import Any, Mapping
 import yaml
 
 from gmrt_common import yamlio
+from gmrt_common.errors import InputError
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.schema import ParamSpec, is_group, specs, walk_specs
 
@@ -33,7 +34,7 @@ __all__ = ['ParamError', 'load_params', 'params_from_flat', 'flatten', 'replace'
            'write_params', 'read_params_file', 'read_params_doc', 'suggest']
 
 
-class ParamError(ValueError):
+class ParamError(InputError):
     """A parameter file or value is wrong; the message names the key, the file and the fix."""
 
 
@@ -54,6 +55,9 @@ def read_params_doc(path: str | os.PathLike) -> dict[str, Any]:
     except yamlio.YamlFileError as exc:
         raise ParamError(str(exc)) from None
     form = "'/**:' holding 'ros__parameters:'"
+    if isinstance(doc, dict) and {'params', 'duration'} <= set(doc):
+        raise ParamError(f"{path}: a scenario, not a parameter file; its 'params:' names the parameter file "
+                         f"({doc['params']!r}, relative to the scenario)")
     if not isinstance(doc, dict) or not doc:
         raise ParamError(f'{path}: expected a node section such as {form} (see {EXAMPLE}), got '
                          f'{type(doc).__name__} {_short(doc)}')

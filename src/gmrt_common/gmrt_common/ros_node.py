@@ -263,6 +263,16 @@ class GraphNode(Node):
             g.fault = False
 
 
+def _node_help(factory: Callable, label: str) -> str:
+    """What `ros2 run PKG EXE --help` prints: the node module's docstring and how to start it."""
+    import inspect
+    mod = inspect.getmodule(factory)
+    doc = inspect.cleandoc(mod.__doc__) if mod is not None and mod.__doc__ else f'the {label} node'
+    return (f'{doc}\n\nusage: {label} --ros-args --params-file config/azimuth.yaml [-p NAME:=VALUE ...] '
+            f'[-r __ns:=/NAMESPACE]\n\nEvery parameter with its unit, range and meaning: '
+            f'`ros2 param describe /{label} NAME` while it runs, or docs/node_graph.md ("Parameters").')
+
+
 def _exe_name(args: list[str]) -> str:
     return os.path.basename(args[0]) if args else 'node'
 
@@ -277,6 +287,13 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
     from gmrt_common.node_params import check_files, check_overrides, params_files
     args = list(args if args is not None else sys.argv)
     label = _exe_name(args)
+    own = args[1:args.index('--ros-args')] if '--ros-args' in args else args[1:]
+    if '-h' in own or '--help' in own:
+        try:
+            print(_node_help(factory, label), flush=True)
+        except BrokenPipeError:            # `| head`: the reader has what it wanted
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     try:
         GraphNode.params_docs = check_files(params_files(args))
         check_overrides(args)

@@ -12,13 +12,15 @@ from pathlib import Path
 
 import yaml
 
+from gmrt_common.errors import InputError
+
 __all__ = ['Loader', 'safe_load', 'load_file', 'YamlFileError', 'MAX_BYTES']
 
 #: a parameter set or a scenario is a few kB; anything this large is not one (and would take long to parse)
 MAX_BYTES = 16 * 1024 * 1024
 
 
-class YamlFileError(ValueError):
+class YamlFileError(InputError):
     """A YAML file cannot be read or parsed; the message is one line naming the file and the fix."""
 
 

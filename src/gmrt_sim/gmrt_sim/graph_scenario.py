@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from gmrt_common import yamlio
+from gmrt_common.errors import InputError
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, load_params, replace, suggest
 from gmrt_position_loop.commands import from_spec
@@ -61,7 +62,7 @@ _GRAPH_NUMBERS = {'exchange_rate': (1.0, 1e5, 'Hz'), 'state_rate': (0.1, 1e5, 'H
                   'input_timeout': (0.01, 3600.0, 's'), 'pace': (0.0, 1e6, 'sim s per wall s (0: unpaced)')}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario file is wrong; the message names the key and the file."""
 
 
@@ -177,6 +178,9 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     if not isinstance(doc, dict):
         raise ScenarioError(f'{source}: expected a mapping of scenario keys (name, params, duration, ...; see '
                             f'{EXAMPLE}), got {type(doc).__name__}')
+    if any(isinstance(v, dict) and 'ros__parameters' in v for v in doc.values()):
+        raise ScenarioError(f"{source}: a parameter file ('ros__parameters:'), not a scenario; give a scenario "
+                            f"(e.g. {EXAMPLE}) whose 'params:' names it")
     doc = copy.deepcopy(doc)
     known = {'name', 'description', 'params', 'overrides', 'duration', 'initial', 'theta0', 'controller',
              'switches', 'reference', 'test_input', 'wind', 'graph'}
