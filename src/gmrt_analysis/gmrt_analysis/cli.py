@@ -24,6 +24,15 @@ COMMANDS = {
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
     'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
     'doctor-bench': ('gmrt_doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
+    'import daq': ('gmrt_sysid.cli_daq:import_main', 'DAQ text / CSV file -> a recording (bag) in the graph layout'),
+    'export daq': ('gmrt_sysid.cli_daq:export_main', 'a recording (bag) -> DAQ text, readable by `gmrt import daq`'),
+    'excite': ('gmrt_sysid.cli_excite:main', 'design a test signal (prbs | sweep | multisine) as a graph scenario'),
+    'sysid frf': ('gmrt_sysid.cli_frf:main', 'frequency response (H1/H2, Welch, coherence, bands; the seed FFT program)'),
+    'sysid era': ('gmrt_sysid.cli_modal:era_main', 'ERA state-space model, stabilisation diagram, modal table'),
+    'sysid n4sid': ('gmrt_sysid.cli_modal:n4sid_main', 'N4SID state-space model and modal table'),
+    'sysid greybox': ('gmrt_sysid.cli_greybox:main', "per-antenna physical parameters, fit %, resid; the antenna's params file"),
+    'sysid c02': ('gmrt_sysid.c02:main', "parameter sets explaining the seed's measured figures (config/azimuth_c02.yaml)"),
+    'reduce': ('gmrt_sysid.cli_reduce:main', 'Hankel singular values, balanced truncation, LQG on the reduced model'),
 }
 
 
