@@ -182,8 +182,37 @@ class Prbs:
         return np.where(tau >= 0.0, self.amplitude * seq[k], 0.0)
 
 
+@dataclasses.dataclass(frozen=True)
+class Multisine:
+    """Sum of sines from `t0`: amplitudes (V) at frequencies (Hz) with phases (rad), periodic when every
+    frequency is a multiple of 1/period (a designed multisine, ``gmrt excite multisine``)."""
+
+    frequencies: tuple
+    amplitudes: tuple
+    phases: tuple
+    t0: float = 0.0
+
+    def __post_init__(self):
+        for name in ('frequencies', 'amplitudes', 'phases'):
+            v = tuple(float(x) for x in getattr(self, name))
+            if not all(math.isfinite(x) for x in v):
+                raise ValueError(f'Multisine.{name} must be finite numbers')
+            object.__setattr__(self, name, v)
+        if not (len(self.frequencies) == len(self.amplitudes) == len(self.phases)) or not self.frequencies:
+            raise ValueError('Multisine needs equally long, non-empty frequencies, amplitudes and phases')
+
+    def __call__(self, t):
+        tau = np.asarray(t, dtype=float) - self.t0
+        out = np.zeros_like(tau)
+        for f, a, ph in zip(self.frequencies, self.amplitudes, self.phases):
+            out = out + a * np.sin(2.0 * math.pi * f * tau + ph)
+        out = np.where(tau >= 0.0, out, 0.0)
+        return out if out.ndim else float(out)
+
+
 _KINDS = {'zero': Zero, 'hold': Hold, 'step': Step, 'ramp': Ramp, 'velocity_step': VelocityStep,
-          'ramp_step': RampStep, 'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs}
+          'ramp_step': RampStep, 'log_sweep': LogSweep, 'sine': Sine, 'prbs': Prbs,
+          'multisine': Multisine}
 
 
 def from_spec(spec: dict | None):
