@@ -1,6 +1,6 @@
 # GMRT azimuth axis, antenna C02: the seed's measured figures (Table 2.5, section 2.3.2)
-# reproduced: current loop 10.00 Hz (10), velocity loop 3.140 Hz (3.24), anti-resonance 1.135 Hz (~1.0),
-# resonance 1.173 Hz (~1.2). Written by `gmrt sysid c02 --write config/azimuth_c02.yaml`
+# reproduced: current loop 10.00 Hz (10), velocity loop 3.253 Hz (3.24), anti-resonance 1.153 Hz (~1.0),
+# resonance 1.175 Hz (~1.2). Written by `gmrt sysid c02 --write config/azimuth_c02.yaml`
 # from config/azimuth.yaml; only K_t, J_uc, K_ad and the current-loop bandwidth differ.
 # Four numbers cannot tell apart: R_m from forward_gain (the current loop), K_t from k_tacho, the card
 # gains and J_m (the velocity loop gain), J_c from J_m (the load inertia under the pole); J_uc and K_ad
@@ -8,10 +8,10 @@
 # The anti-resonance was measured on C00 (Fig 2.18), the bandwidth on C02: one antenna is assumed.
 # Sensitivities d ln(figure) / d ln(parameter) at this set (gmrt sysid c02):
 #   forward_gain      R_m      K_t      J_m     J_uc     K_ad      J_c     K_gp       C5  k_tacho
-#      0.727   -0.163    0.000   -0.000    0.000    0.000   -0.000    0.000    0.000    0.000   current_loop_bandwidth_hz
-#     -0.024    0.024    0.623   -0.726   -0.018    0.036   -0.002    0.017   -0.119    0.624   velocity_loop_bandwidth_hz
-#      0.000    0.000    0.000    0.000   -0.469    0.108   -0.036    0.108    0.000    0.000   antiresonance_hz
-#      0.008   -0.008   -0.161    0.114   -0.527    0.138   -0.034    0.110    0.051   -0.161   resonance_hz
+#      0.727   -0.163    0.000   -0.000   -0.000    0.000   -0.000    0.000    0.000    0.000   current_loop_bandwidth_hz
+#     -0.026    0.025    0.662   -0.729   -0.017    0.061   -0.013    0.006   -0.123    0.664   velocity_loop_bandwidth_hz
+#      0.000    0.000    0.000    0.000   -0.469    0.180   -0.036    0.072    0.000    0.000   antiresonance_hz
+#      0.005   -0.005   -0.090    0.065   -0.508    0.212   -0.027    0.082    0.027   -0.090   resonance_hz
 /**:
   ros__parameters:
     axis: azimuth
@@ -19,7 +19,7 @@
       R_m: 1.828         # ohm, T2.2 (measured)
       L_a: 0.002973      # H, CALIBRATED: never given; with current_loop.forward_gain, solved for the 333 Hz closed current loop (T2.5) at 60 deg phase margin: `gmrt calibrate current-loop`
       K_b: 0.07811       # V/(rad/s), T2.2 (measured back-EMF constant)
-      K_t: 0.558347  # N m/A, C02 FIT: velocity loop 3.140 Hz (measured 3.24, nominal 2.74); x1.117 of 0.5. Stands for the loop gain K_t k_tacho / (J_m N^2 N_s^2 + ...): a worn K_t, a tacho, pot or J_m off give the same figure
+      K_t: 0.616448  # N m/A, C02 FIT: velocity loop 3.253 Hz (measured 3.24, nominal 2.74); x1.233 of 0.5. Stands for the loop gain K_t k_tacho / (J_m N^2 N_s^2 + ...): a worn K_t, a tacho, pot or J_m off give the same figure
       J_m: 0.066768      # kg m^2, T2.4 (motor and gearbox)
       B_m: 0.005424      # N m/(rad/s), T2.4 (motor + gearbox; T2.2's 0.00453 is the bare motor, used in motor_test.yaml)
       k_tacho: 0.162338  # V/(rad/s), section 2.2.1: 34 V per 2000 rpm (the programs use 0.1614)
@@ -60,13 +60,13 @@
     mechanics:
       J_g: 3.5           # kg m^2, T2.4
       J_c: 1990000.0     # kg m^2, T2.4 (2 x 0.995e6)
-      J_uc: 1.64921e+07  # kg m^2, C02 FIT: with K_ad, the dip 1.135 Hz (measured ~1.0) and the pole 1.173 Hz (measured ~1.2); x1.513 of T2.4 (counterweights vary between antennas, seed 2.4)
+      J_uc: 1.27673e+07  # kg m^2, C02 FIT: with K_ad, the dip 1.153 Hz (measured ~1.0) and the pole 1.175 Hz (measured ~1.2); x1.171 of T2.4 (counterweights vary between antennas, seed 2.4)
       B_g: 4379.2        # N m/(rad/s), T2.4
       B_c: 7833600.0     # N m/(rad/s), T2.4
       B_uc: 13436800.0   # N m/(rad/s), T2.4
       K_mg: 10000000.0   # N m/rad, T2.4
       K_gp: 5086400000.0 # N m/rad, T2.4 (slew ring)
-      K_ad: 3.49678e+09  # N m/rad, C02 FIT: the dip sits near sqrt(K_ad / J_uc); x2.449 of T2.4
+      K_ad: 1.71121e+09  # N m/rad, C02 FIT: the dip sits near sqrt(K_ad / J_uc); x1.198 of T2.4
       N: 1488.0          # 1, T2.4 (the programs use 1505: config/seed/*.yaml)
       N_s: 12.6          # 1, T2.4
     limits:
