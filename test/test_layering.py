@@ -23,6 +23,7 @@ FLOORS = {
     'gmrt_lqg': 5,                 # optimal controllers (margins on the analog model, compared in the simulator)
     'gmrt_analysis': 6,            # frequency responses, reports, benchmarks, the `gmrt` dispatcher
     'gmrt_bringup': 7, 'gmrt_doctor': 7,
+    'gmrt_sysid': 8,               # identification from measured data, model reduction (uses the doctor's engine)
 }
 
 
