@@ -57,12 +57,7 @@ def bag_scenario(bag_path, custom: dict, against: str | None = None):
     try:
         sc = scenario_from_dict(sdict, source=f'{bag_path} scenario', params=params)
     except ScenarioError as exc:
-        if 'exchange periods' in str(exc):      # an interrupted run: cut to its last whole interval
-            period = round(1e9 / float((sdict.get('graph') or {}).get('exchange_rate', 200.0)))
-            sdict['duration'] = (round(sdict['duration'] * 1e9) // period) * period / 1e9
-            sc = scenario_from_dict(sdict, source=f'{bag_path} scenario', params=params)
-        else:
-            raise BagError(str(exc)) from None
+        raise BagError(str(exc)) from None
     return sc, sdict
 
 

@@ -162,7 +162,10 @@ def load_scenario(path: str | Path) -> GraphScenario:
         doc = yamlio.load_file(path, 'scenario', EXAMPLE)
     except yamlio.YamlFileError as exc:
         raise ScenarioError(str(exc)) from None
-    return scenario_from_dict(doc, base=path.parent, source=str(path))
+    sc = scenario_from_dict(doc, base=path.parent, source=str(path))
+    if sc.duration_problem():       # the plant node ends on the exchange grid: a file must say where
+        raise ScenarioError(f'{path}: {sc.duration_problem()}')
+    return sc
 
 
 def _unknown(source: str, where: str, extra, known) -> ScenarioError:
@@ -308,8 +311,6 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
                          controller=controller, switches=tuple(switches), reference=dict(doc['reference']),
                          test_input=dict(doc['test_input']), wind=None if wind is None else dict(wind),
                          graph=settings, source=source)
-    if sc.duration_problem():
-        raise ScenarioError(f'{source}: {sc.duration_problem()}')
     problem = sc.travel_problem()
     if problem and params is None:
         raise ScenarioError(f'{source}: {problem}; start inside it (theta0, or the reference\'s start)')
