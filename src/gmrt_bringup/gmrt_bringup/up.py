@@ -545,6 +545,8 @@ def main(argv: list[str] | None = None) -> int:
                     '1 = real time; 0: as fast as the graph goes; the data are the same)')
     ap.add_argument('--fast', dest='pace', action='store_const', const=0.0, help='the same as --pace 0')
     ap.add_argument('--exchange-rate', type=float, metavar='HZ', help='override graph.exchange_rate')
+    ap.add_argument('--controller', metavar='NAME', help="override the scenario's controller (position_loop, lqg, "
+                    "none, or a name in graph.controllers)")
     ap.add_argument('--run-dir', help='where the node params files and logs go (default: a temp dir)')
     ap.add_argument('--verbose', '-v', action='store_true')
     args = ap.parse_args(argv)
@@ -561,6 +563,16 @@ def main(argv: list[str] | None = None) -> int:
             if not (math.isfinite(args.pace) and args.pace >= 0):
                 raise ScenarioError(f'--pace must be a finite number >= 0, got {args.pace:g}')
             sc = sc.with_graph(pace=float(args.pace))
+        if args.controller is not None:
+            allowed = tuple(sc.graph.controllers) + ('none',)
+            if args.controller not in allowed:
+                raise ScenarioError(f"--controller must be one of {', '.join(allowed)} (graph.controllers of "
+                                    f"{args.scenario}, or none), got {args.controller!r}")
+            if args.controller != 'none' and args.controller in ('position_loop', 'lqg') \
+                    and not sc.has(args.controller):
+                raise ScenarioError(f"--controller {args.controller}: {args.scenario} runs no {args.controller} node "
+                                    f"(graph.nodes: {', '.join(sc.graph.nodes)})")
+            sc = sc.with_(controller=args.controller)
         if args.duration is not None:
             from gmrt_sim.graph_scenario import MAX_DURATION
             if not 0 < args.duration <= MAX_DURATION:

@@ -220,7 +220,7 @@ def test_realtime_mode(tmp_path):
 
 def test_ros2_run(tmp_path):
     res = subprocess.run([ROS2, 'run', 'gmrt_plant', 'plant'], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 2 and "missing key 'motor.R_m'" in res.stderr
+    assert res.returncode == 2 and 'no axis parameters: give the axis set, --ros-args --params-file' in res.stderr
     res = subprocess.run([ROS2, 'run', 'gmrt_plant', 'nope'], capture_output=True, text=True, timeout=60)
     assert res.returncode == 1 and 'plant, wind' in res.stderr
 
