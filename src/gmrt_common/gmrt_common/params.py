@@ -17,6 +17,7 @@ missing, unknown (misspelled), non-finite or out-of-range value raises
 from __future__ import annotations
 
 import dataclasses
+import functools
 import difflib
 import os
 import tempfile
@@ -201,14 +202,48 @@ def to_flat(p: Any, prefix: str = '') -> dict[str, Any]:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _schema(cls: type) -> dict[str, ParamSpec]:
+    return specs(cls)
+
+
 def replace(p: Any, changes: Mapping[str, Any], source: str = 'replace()') -> Any:
-    """Copy of `p` with dotted keys changed, validated like a file."""
-    flat = to_flat(p)
-    for k in changes:
-        if k not in flat:
-            raise ParamError(f"{source}: unknown key '{k}'" + suggest(k, flat.keys()))
-    flat.update(changes)
-    return params_from_flat(flat, type(p), source=source)
+    """Copy of `p` with dotted keys changed, validated like a file: every changed value by its key's
+    rules, and the cross-field rules of every group on the way to it (the rest was valid already)."""
+    schema = _schema(type(p))
+    checked, problems = {}, []
+    for k, v in changes.items():
+        spec = schema.get(k)
+        if spec is None:
+            raise ParamError(f"{source}: unknown key '{k}'" + suggest(k, schema.keys()))
+        try:
+            checked[k] = spec.check(v)
+        except ValueError as exc:
+            problems.append(f"key '{k}': {exc}")
+    if problems:
+        raise ParamError(join_problems(source, problems))
+    return _replace_nested(p, checked, source)
+
+
+def _replace_nested(obj: Any, changes: Mapping[str, Any], source: str) -> Any:
+    direct: dict[str, Any] = {}
+    nested: dict[str, dict] = {}
+    for k, v in changes.items():
+        head, _, rest = k.partition('.')
+        if rest:
+            nested.setdefault(head, {})[rest] = v
+        else:
+            direct[head] = v
+    for head, ch in nested.items():
+        direct[head] = _replace_nested(getattr(obj, head), ch, source)
+    new = dataclasses.replace(obj, **direct)
+    check = getattr(new, 'validate', None)
+    if check is not None:
+        try:
+            check()
+        except ValueError as exc:
+            raise ParamError(f'{source}: {exc}') from None
+    return new
 
 
 def _nest(flat: Mapping[str, Any]) -> dict:

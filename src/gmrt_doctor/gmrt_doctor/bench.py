@@ -1,12 +1,30 @@
-"""``gmrt doctor-bench --cases N --seed S [--json]``: the doctor on recordings with concealed effects.
+"""``gmrt doctor-bench --cases N --seed S [--truth independent|model] [--json]``: the doctor on
+recordings with concealed effects.
 
-Each case draws an effect type (a stratified random order over the ten
-candidates and ``none``) and a magnitude (:mod:`.truth`), simulates the
-truth on the bench's test, measures it with noise (:func:`.truth.synthesize`),
-writes the recording to a bag in a scratch directory, and diagnoses *the
-file* with the nominal config: the truth never leaves this module.
+``--truth independent`` (the default) draws its cases from :mod:`gmrt_truth`,
+a simulator of its own (its own equations in physical variables, its own
+integration, every effect in several physical forms other than the doctor's,
+its own test signals, DAQ noise, mains, channel skew and sample conventions,
+its own bag writer): the doctor recognises physics in a recording it did not
+make, or it does not. The mix: 70 % single effects stratified over family x
+form, 10 % null, 10 % two effects of different families, 10 % effects outside
+the library. Figures (``--json`` keys):
 
-Figures (``--json`` keys in brackets):
+* ``top1_accuracy``: single effects, the verdict names the truth's family;
+* ``null_none_rate``: null cases answered ``none``;
+* ``median_param_error``: the truth's physical parameter (measured on the
+  truth itself, e.g. its closed current loop's bandwidth) against the
+  reported one, over the right single verdicts;
+* ``two_effect_both_rate``: both families among the effects found;
+* ``out_of_library_honest_rate``: an effect outside the library not named as
+  a library effect (``unexplained``, or ``none`` when it is too small to see);
+* ``by_form``: accuracy per family and form; ``median_seconds``: per diagnosis.
+
+``--truth model`` is the earlier bench, named for what it is: the truth is
+the fitting model itself with one effect in the candidate's own
+parametrisation (:mod:`.truth`). It proves the search, not the diagnosis.
+
+Model-truth figures (``--json`` keys in brackets):
 
 * confusion matrix truth x verdict [confusion];
 * top-1 accuracy over the cases with an effect [top1_accuracy];
@@ -47,6 +65,15 @@ def param_error(truth, hyp: dict, p_nominal) -> float:
     from gmrt_velocity_loop.bandwidth import effective
     prm = hyp['params']
     e = truth.effect
+    try:
+        return _param_error(truth, prm, e, p_nominal)
+    except KeyError:          # the family's best form is not the truth's parametrisation
+        return 1.0
+
+
+def _param_error(truth, prm, e, p_nominal) -> float:
+    from gmrt_common.params import replace
+    from gmrt_velocity_loop.bandwidth import effective
     if e == 'coulomb_friction':
         return abs(prm['T_c'] - truth.magnitude) / truth.magnitude
     if e == 'backlash':
@@ -112,6 +139,154 @@ def run_case(i: int, effect: str, seed: int, config: str, test: str, workdir: st
     return row
 
 
+# ------------------------------------------------------------------ the independent truth
+#: the truth's physical parameter -> the doctor's reported one (relative error), by family
+_PHYSICAL = {'coulomb_friction': 'T_c', 'backlash': 'width', 'current_loop_bandwidth': 'bandwidth_hz',
+             'current_saturation': 'I_max', 'delay': 'seconds'}
+
+
+def independent_param_error(truth_effect: dict, found: dict, p_nominal) -> float | None:
+    """Relative error of the doctor's physical parameter against the truth's (docs/doctor.md "The bench")."""
+    phys = truth_effect.get('physical') or {}
+    prm = found.get('params') or {}
+    fam = truth_effect['family']
+    if 'parameter' in phys and 'deviation' in phys:            # a parameter off its configured value
+        key = phys['parameter']
+        dev = float(phys['deviation'])
+        if key in prm and dev:
+            grp = {'J_uc': 'mechanics', 'J_c': 'mechanics', 'K_ad': 'mechanics', 'K_gp': 'mechanics',
+                   'K_mg': 'mechanics'}.get(key, 'motor')
+            nominal = float(getattr(getattr(p_nominal, grp), key))
+            return abs((prm[key] / nominal - 1.0) - dev) / abs(dev)
+        return 1.0 if dev else None                            # the doctor moved another parameter
+    if fam in _PHYSICAL and _PHYSICAL[fam] in phys and _PHYSICAL[fam] in prm:
+        k = _PHYSICAL[fam]
+        return abs(prm[k] - phys[k]) / abs(phys[k]) if phys[k] else None
+    if fam == 'quantization' and 'encoder_bits' in phys and 'encoder_bits' in prm:
+        return abs(2.0 ** -prm['encoder_bits'] - 2.0 ** -phys['encoder_bits']) / 2.0 ** -phys['encoder_bits']
+    if 'gain' in phys and 'gain' in prm:
+        dev = phys['gain'] - 1.0
+        return abs((prm['gain'] - 1.0) - dev) / abs(dev) if dev else None
+    if 'offset_V' in phys and 'offset' in prm:
+        return abs(prm['offset'] - phys['offset_V']) / abs(phys['offset_V']) if phys['offset_V'] else None
+    return None
+
+
+def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep: bool = False) -> dict:
+    """One independent-truth case: simulate with gmrt_truth, write its bag, diagnose the file."""
+    import gmrt_truth
+    from gmrt_common.params import load_params
+    from .bagio import read_recording
+    from .diagnose import diagnose
+    from .effects import FAMILIES
+    from .threads import single_threaded_blas
+    single_threaded_blas()
+    p = load_params(config)
+    case = gmrt_truth.Case.from_json(case_json)
+    bag = Path(workdir) / f'case{i:03d}'
+    truth = gmrt_truth.simulate_case(case, config, str(bag))
+    t0 = time.monotonic()
+    rec = read_recording(bag, motor_only=p.sim.load == 'motor_only')
+    d = diagnose(rec, p)
+    seconds = time.monotonic() - t0
+    js = d.as_json()
+    found = js['effects']
+    fams = [e['effect'] for e in found]
+    tf = [e['family'] for e in truth['effects']]
+    row = {'case': i, 'category': truth['category'], 'truth': [f"{e['family']}/{e['form']}" for e in truth['effects']]
+           + [f"out_of_library/{e['form']}" for e in truth.get('out_of_library', [])],
+           'truth_describe': '; '.join(e['description'] for e in truth['effects'] + truth.get('out_of_library', [])),
+           'test': truth.get('test_kind'), 'verdict': d.verdict, 'found': [f"{e['effect']}/{e['form']}" for e in found],
+           'explained_share': js.get('explained_share'), 'seconds': seconds, 'simulations': d.n_sims,
+           'truth_seconds': truth.get('seconds')}
+    cat = truth['category']
+    if cat == 'single':
+        row['right'] = d.verdict == tf[0]
+        if row['right']:
+            row['param_error'] = independent_param_error(truth['effects'][0], found[0], p)
+            row['params'] = found[0]['params']
+            row['physical'] = truth['effects'][0].get('physical')
+    elif cat == 'none':
+        row['right'] = d.verdict == 'none'
+    elif cat == 'two':
+        row['right'] = set(tf) <= set(fams)
+        row['one_of_two'] = bool(set(tf) & set(fams))
+    else:
+        row['right'] = d.verdict not in FAMILIES
+    if not keep:
+        shutil.rmtree(bag, ignore_errors=True)
+    return row
+
+
+def summarize_independent(rows: list[dict]) -> dict:
+    def rate(rs):
+        return float(np.mean([r['right'] for r in rs])) if rs else None
+    by_cat = {c: [r for r in rows if r['category'] == c] for c in ('single', 'none', 'two', 'out_of_library')}
+    errs = [r['param_error'] for r in by_cat['single'] if r.get('param_error') is not None]
+    by_form: dict = {}
+    for r in by_cat['single']:
+        fam, form = r['truth'][0].split('/')
+        e = by_form.setdefault(fam, {}).setdefault(form, {'cases': 0, 'right': 0})
+        e['cases'] += 1
+        e['right'] += int(r['right'])
+    for fam in by_form.values():
+        for e in fam.values():
+            e['accuracy'] = e['right'] / e['cases']
+    confusion: dict = {}
+    for r in by_cat['single']:
+        fam = r['truth'][0].split('/')[0]
+        confusion.setdefault(fam, {}).setdefault(r['verdict'], 0)
+        confusion[fam][r['verdict']] += 1
+    secs = [r['seconds'] for r in rows]
+    return {
+        'truth': 'independent', 'cases': len(rows),
+        'top1_accuracy': rate(by_cat['single']), 'null_none_rate': rate(by_cat['none']),
+        'median_param_error': float(np.median(errs)) if errs else None,
+        'param_within_5pct': float(np.mean(np.asarray(errs) <= 0.05)) if errs else None,
+        'two_effect_both_rate': rate(by_cat['two']),
+        'two_effect_one_rate': float(np.mean([r['one_of_two'] for r in by_cat['two']])) if by_cat['two'] else None,
+        'out_of_library_honest_rate': rate(by_cat['out_of_library']),
+        'out_of_library_unexplained_rate': float(np.mean([r['verdict'] == 'unexplained'
+                                                          for r in by_cat['out_of_library']]))
+        if by_cat['out_of_library'] else None,
+        'by_form': by_form, 'confusion': confusion,
+        'median_seconds': float(np.median(secs)) if secs else None,
+        'max_seconds': float(np.max(secs)) if secs else None,
+        'rows': rows,
+    }
+
+
+def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, keep: str | None = None,
+                          progress=None) -> dict:
+    import gmrt_truth
+    plan = gmrt_truth.draw_bench(cases, seed)
+    workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
+    Path(workdir).mkdir(parents=True, exist_ok=True)
+    tick = progress or (lambda done, note='': None)
+    rows = []
+    try:
+        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan)]
+        if jobs > 1:
+            import multiprocessing as mp
+            with mp.get_context('spawn').Pool(jobs) as pool:
+                for r in pool.imap_unordered(_star_independent, args):
+                    rows.append(r)
+                    tick(len(rows), f"{r['category']}: {r['verdict']}")
+        else:
+            for a in args:
+                rows.append(run_case_independent(*a))
+                tick(len(rows), f"{rows[-1]['category']}: {rows[-1]['verdict']}")
+    finally:
+        if keep is None:
+            shutil.rmtree(workdir, ignore_errors=True)
+    rows.sort(key=lambda r: r['case'])
+    return summarize_independent(rows)
+
+
+def _star_independent(a):
+    return run_case_independent(*a)
+
+
 def summarize(rows: list[dict]) -> dict:
     from .truth import EFFECT_KINDS
     labels = list(EFFECT_KINDS)
@@ -167,6 +342,32 @@ def run_bench(cases: int, seed: int, config: str, test: str = 'composite', jobs:
     return summarize(rows)
 
 
+def _print_independent(s: dict, stream=sys.stdout) -> None:
+    def pct(x):
+        return 'n/a' if x is None else f'{100 * x:.1f} %'
+    print(f"doctor-bench (independent truth): {s['cases']} cases", file=stream)
+    print('by family and form (single effects: right / cases)', file=stream)
+    for fam, forms in s['by_form'].items():
+        cells = ', '.join(f"{f} {e['right']}/{e['cases']}" for f, e in forms.items())
+        print(f'  {fam:24s} {cells}', file=stream)
+    print('single effects, family -> verdicts:', file=stream)
+    for fam, v in s['confusion'].items():
+        print(f"  {fam:24s} " + ', '.join(f'{k} {n}' for k, n in sorted(v.items(), key=lambda x: -x[1])), file=stream)
+    print(f"top-1 accuracy (single effects, all forms): {pct(s['top1_accuracy'])}", file=stream)
+    print(f"null cases answered none:                  {pct(s['null_none_rate'])}", file=stream)
+    print(f"median parameter error (right verdicts):   {pct(s['median_param_error'])}"
+          f"  ({pct(s['param_within_5pct'])} within 5 %)", file=stream)
+    print(f"two effects, both found:                   {pct(s['two_effect_both_rate'])} "
+          f"(one of them: {pct(s['two_effect_one_rate'])})", file=stream)
+    print(f"out of library, not named as a library effect: {pct(s['out_of_library_honest_rate'])} "
+          f"(unexplained: {pct(s['out_of_library_unexplained_rate'])})", file=stream)
+    print(f"diagnosis time: median {s['median_seconds']:.1f} s, max {s['max_seconds']:.1f} s", file=stream)
+    for r in s['rows']:
+        if not r['right']:
+            print(f"  case {r['case']} [{r['category']}, {r['test']}]: {r['truth_describe'] or 'nothing'} -> "
+                  f"{r['verdict']} (found {', '.join(r['found']) or 'nothing'})", file=stream)
+
+
 def _print(s: dict, stream=sys.stdout) -> None:
     from .truth import EFFECT_KINDS
     labels = [k for k in EFFECT_KINDS]
@@ -205,11 +406,15 @@ def main(argv: list[str] | None = None) -> int:
     from .threads import single_threaded_blas
     ap = argparse.ArgumentParser(prog='gmrt doctor-bench', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--cases', type=int, default=44, help='number of cases (default 44: four of each kind)')
+    ap.add_argument('--cases', type=int, default=44, help='number of cases (default 44)')
+    ap.add_argument('--truth', default='independent', choices=('independent', 'model'),
+                    help='who makes the recordings: gmrt_truth, a simulator of its own (default), or the '
+                         'fitting model itself with the candidates\' own parametrisations (model)')
     ap.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
     ap.add_argument('--json', action='store_true', help='print the figures as JSON')
     ap.add_argument('--config', default=None, help='nominal parameter file (default config/azimuth.yaml)')
-    ap.add_argument('--test', default='composite', choices=sorted(TESTS), help="the test recorded (default composite)")
+    ap.add_argument('--test', default='composite', choices=sorted(TESTS),
+                    help="--truth model: the test recorded (default composite); the independent truth draws its own")
     ap.add_argument('--jobs', type=int, default=1, help='cases diagnosed in parallel (default 1)')
     ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings in DIR')
     args = ap.parse_args(argv)
@@ -222,13 +427,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
         return 2
     single_threaded_blas()
+    if args.truth == 'independent':
+        try:
+            import gmrt_truth  # noqa: F401
+        except ImportError:
+            print('gmrt doctor-bench: --truth independent needs the gmrt_truth package (run make build)',
+                  file=sys.stderr)
+            return 2
     with Progress('doctor-bench', total=args.cases) as bar:
-        s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep,
-                      progress=lambda done, note='': bar.update(done, note))
+        tick = (lambda done, note='': bar.update(done, note))
+        if args.truth == 'independent':
+            s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick)
+        else:
+            s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
     if args.json:
         out = {k: v for k, v in s.items() if k != 'rows'}
         out['cases_detail'] = s['rows']
         print(json.dumps(out, indent=2, default=float))
+    elif args.truth == 'independent':
+        _print_independent(s)
     else:
         _print(s)
     return 0

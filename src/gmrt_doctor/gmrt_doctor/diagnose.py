@@ -41,8 +41,10 @@ __all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE']
 
 #: least share of the nominal model's excess held-out residual the effects must explain for a verdict
 EXPLAINED_MIN = 0.5
-#: least share of the *remaining* excess residual an added effect must explain (forward selection)
-NEXT_SHARE = 0.2
+#: least share of the *remaining* excess residual an added effect must explain (forward selection),
+#: and least share of the nominal model's excess
+NEXT_SHARE = 0.4
+NEXT_MIN = 0.02
 #: families carried into the next round of forward selection (by their gain in the first round)
 NEXT_FAMILIES = 4
 #: forms refined after the coarse grids (the rest are screened out): at most, and at least this
@@ -213,10 +215,11 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                        'ranking': [h.key for h in hk if h.status == 'fitted'][:8]})
         remaining = max(obj.cost(current.pred, 'heldout') - obj.n['heldout'], 1e-9)
         more = ck.share * excess0 / remaining if ck is not None else 0.0
-        if ck is None or more < NEXT_SHARE:
+        if ck is None or more < NEXT_SHARE or ck.share < NEXT_MIN:
             if ck is not None:
-                rounds[-1]['stopped'] = (f'{ck.key} explains only {100 * more:.1f} % of what remains '
-                                         f'(needs {100 * NEXT_SHARE:.0f} %)')
+                rounds[-1]['stopped'] = (f'{ck.key} explains {100 * more:.1f} % of what remains and '
+                                         f'{100 * ck.share:.1f} % of the whole mismatch (needs '
+                                         f'{100 * NEXT_SHARE:.0f} % and {100 * NEXT_MIN:.0f} %)')
             break
         s = next(s for s in stacked if s.members[-1].key == ck.key)
         vals = s.member_values(ck.fit.values)

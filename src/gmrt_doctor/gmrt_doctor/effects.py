@@ -32,7 +32,7 @@ import numpy as np
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import replace
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 from gmrt_velocity_loop.bandwidth import current_loop_bandwidth
 from gmrt_velocity_loop.current_loop import dc_gain
 from gmrt_velocity_loop.velocity_loop import coefficients

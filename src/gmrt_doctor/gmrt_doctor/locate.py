@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy import signal as sps
 
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 from gmrt_velocity_loop.current_loop import v_cmd_limit
 from gmrt_velocity_loop.current_loop import dc_gain
 

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 
 from .recording import Recording
 from .replay import Prediction
@@ -95,11 +95,15 @@ class Objective:
 
     # --------------------------------------------------------- model encoder
     def encoder(self, pred: Prediction) -> np.ndarray | None:
-        """The model's encoder readings, with the sub-count offset at t = 0 chosen on the training ticks."""
+        """The model's encoder readings, with the sub-count offset at t = 0 chosen on the training ticks
+        (whenever the encoder is not inside the replayed loop: velocity-loop tests, and position-loop
+        tests replayed from their recorded demand); the count is that of the prediction's own encoder,
+        so a coarser encoder is searched across its own, coarser count."""
         if pred.encoder is None or 'encoder' not in self.names:
             return pred.encoder
         q = pred.params.effects.quantization
-        if self.rec.loop != 'velocity' or not q.enabled:
+        in_loop = self.rec.loop == 'position' and not self.rec.meta.get('demand_replay')
+        if in_loop or not q.enabled:
             return pred.encoder
         lsb = encoder_lsb(q.encoder_bits)
         y = self.y['encoder']

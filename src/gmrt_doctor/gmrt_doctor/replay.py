@@ -34,7 +34,7 @@ import numpy as np
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import replace
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 from gmrt_common.discrete import discretize
 from gmrt_sim.analog import AnalogModel
 from gmrt_sim.batch import Scenario, Simulator
@@ -287,6 +287,19 @@ class RecordedDemand:
         return float(self.u[min(max(i, 0), self.u.size - 1)]) if i >= 0 else 0.0
 
 
+class _Advanced:
+    """f(t + dt): a test signal evaluated half a simulator step ahead (see Replayer)."""
+
+    def __init__(self, f, dt: float):
+        self.f, self.dt = f, dt
+        for attr in ('rate', 'start'):
+            if hasattr(f, attr):
+                setattr(self, attr, getattr(f, attr))
+
+    def __call__(self, t):
+        return self.f(np.asarray(t, dtype=float) + self.dt)
+
+
 class _Offset:
     """A test signal plus a constant (a tacho offset inside the loop acts as a demand offset)."""
 
@@ -329,7 +342,9 @@ class Replayer:
                     and all(abs(d / dt - round(d / dt)) < 1e-6 for d in dts)):
                 self.record_every = round(n) * h
         self.test_input = self._test_input()
-        self._memo = _Memo(self.test_input) if self.test_input is not None else None
+        # the simulator holds its input over each step of h: sampled at the step's middle, the held
+        # input is centred on the continuous one (sampled at its start, the response lags h / 2)
+        self._memo = _Memo(_Advanced(self.test_input, 0.5 * h)) if self.test_input is not None else None
         # a recorded wind torque (graph bags: wind/torque) is a measured input: replayed held per sample
         self._wind = _Memo(SampledInput(rec.t_wind, rec.wind, mode='zoh')) if rec.wind is not None else None
         if rec.wind is not None:
@@ -441,7 +456,8 @@ class Replayer:
         is kept for every candidate effect alike."""
         rec = self.rec
         q = p.effects.quantization
-        if rec.loop != 'position' or self.initial != 'rest' or rec.encoder is None or not q.enabled:
+        if rec.loop != 'position' or self.initial != 'rest' or rec.encoder is None or not q.enabled \
+                or self.replay_demand is not None:     # replayed from its demand: the encoder is outside the loop
             return self.theta0
         lsb = encoder_lsb(q.encoder_bits)
         e0 = float(rec.encoder[0])
@@ -503,6 +519,8 @@ class Replayer:
                     if key not in cache:
                         cache[key] = self._index(res.t, tt)
                     analog[name] = self._at(res.t, res.signal(name), tt, cache[key])
+            if 'V_cmd' in analog and self.test_input is not None:
+                analog['V_cmd'] = analog['V_cmd'] + self._feedthrough(sim, res, rec.times('V_cmd'), sc)
             idx = self._index(res.t, rec.t)
             for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
                 aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
@@ -524,6 +542,22 @@ class Replayer:
             enc = np.where(on_tick, res.encoder[j], enc)
             dem = res.demand[j]
         return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
+
+    def _feedthrough(self, sim, res, t: np.ndarray, sc) -> np.ndarray:
+        """cmd A has a direct path from the demand (the card's proportional gain): the simulator's output
+        at the end of a step carries the input held over that step, half a step old; the correction puts
+        the input of the sample's own instant on that path (zero while the command is clamped)."""
+        m = sim.model
+        kd = float(m.D[0][m.output_index('V_cmd'), m.input_index('V_d')])
+        if kd == 0.0:
+            return np.zeros(t.size)
+        dl = sim.p.effects.delay
+        d = round(dl.seconds / sim.h) * sim.h if dl.enabled and dl.at == 'demand' else 0.0
+        f = sc.test_input
+        du = np.asarray(f(t - d - 0.5 * sim.h), dtype=float) - np.asarray(f(t - d - sim.h), dtype=float)
+        free = np.interp(t, res.t, res.signal('V_cmd_free'))
+        clamped = np.abs(free) > v_cmd_limit(sim.p) * (1.0 + 1e-9)
+        return np.where(clamped, 0.0, kd * du)
 
     @staticmethod
     def _index(t_sim: np.ndarray, t_rec: np.ndarray):

@@ -1,0 +1,136 @@
+"""The doctor beyond one effect in its own form: DAQ nuisances, forms, several effects, swaps, the open set.
+
+Every test here restricts the library to a few families to stay short; the
+whole library is proven on the independent truth by `gmrt doctor-bench`.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from gmrt_common.params import replace
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _one_blas_thread():
+    from gmrt_doctor.threads import single_threaded_blas
+    single_threaded_blas()
+
+
+def _lib(*families):
+    from gmrt_doctor.effects import library
+    return [c for c in library() if c.family in families or c.key in families]
+
+
+# ------------------------------------------------------------------ nuisances
+def test_mains_line_found_and_projected_out():
+    from gmrt_doctor.mains import estimate
+    rng = np.random.default_rng(0)
+    t = np.arange(1, 20001) / 500.0
+    r = 0.005 * rng.standard_normal(t.size) + 0.004 * np.sin(2 * np.pi * 49.97 * t + 1.0) \
+        + 0.001 * np.sin(2 * np.pi * 2 * 49.97 * t)
+    m = estimate(t, r)
+    assert m is not None and abs(m.f - 49.97) < 2e-3 and m.harmonics == (1, 2, 3)
+    clean = m.remove(r, np.ones(t.size, bool))
+    assert np.std(clean) == pytest.approx(0.005, rel=0.03)
+    assert estimate(t, 0.005 * rng.standard_normal(t.size)) is None        # white noise: no line
+
+
+def test_channel_skew_is_estimated(azimuth):
+    """cmd A sampled 1.2 ms late is aligned by its skew; the other channels are not moved."""
+    from gmrt_doctor.objective import Objective, Split
+    from gmrt_doctor.replay import Replayer
+    from gmrt_doctor.truth import synthesize
+    rec = synthesize(azimuth, 'log_sweep', np.random.default_rng(1), noise_scale=0.5)
+    rp = Replayer(rec, azimuth)
+    pred = rp.run(azimuth)
+    t = rec.t
+    rec.analog['V_cmd'] = np.interp(t - 0.0012, t, pred.analog['V_cmd']) + \
+        0.0015 * np.random.default_rng(2).standard_normal(t.size)
+    sig = {'V_tacho': 0.0025, 'I_a': 0.15, 'V_cmd': 0.0015, 'encoder': 1e-5}
+    obj = Objective(rec, sig, Split(rec))
+    skews = {}
+    obj.rho(pred, skews)
+    assert skews['V_cmd'] == pytest.approx(-0.0012, abs=1e-4)
+    assert abs(skews['V_tacho']) < 2e-4
+
+
+# ------------------------------------------------------------------ forms, several effects, the open set
+def test_current_limit_inside_the_mcc_card_is_not_a_resistance(azimuth):
+    """The limit acting where cmd A does not show it: named current_saturation in its own form."""
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.truth import synthesize
+    truth = replace(azimuth, {'effects.current_saturation.I_max': 52.0, 'effects.current_saturation.at': 'current_loop'})
+    rec = synthesize(truth, 'composite', np.random.default_rng(5))
+    d = diagnose(rec, azimuth, candidates=_lib('current_saturation', 'motor_resistance'), jobs=2, max_effects=1)
+    assert d.verdict == 'current_saturation'
+    assert d.effects[0].hypothesis.form == 'current_loop'
+    assert d.effects[0].params['I_max'] == pytest.approx(52.0, rel=0.02)
+
+
+def test_two_effects_found_with_a_joint_refit(azimuth):
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.truth import synthesize
+    truth = replace(azimuth, {'effects.coulomb_friction.T_c': 3.5, 'effects.coulomb_friction.T_s': 3.5,
+                              'effects.current_saturation.I_max': 55.0})
+    rec = synthesize(truth, 'composite', np.random.default_rng(6))
+    d = diagnose(rec, azimuth, candidates=_lib('coulomb_friction/stiction', 'current_saturation/command',
+                                               'motor_resistance', 'inertia/motor'), jobs=2)
+    assert {e.hypothesis.effect for e in d.effects} == {'coulomb_friction', 'current_saturation'}
+    fr = next(e for e in d.effects if e.hypothesis.effect == 'coulomb_friction')
+    cs = next(e for e in d.effects if e.hypothesis.effect == 'current_saturation')
+    assert fr.params['T_c'] == pytest.approx(3.5, rel=0.05)
+    assert cs.params['I_max'] == pytest.approx(55.0, rel=0.03)
+    assert d.remainder['explained_share'] > 0.95
+
+
+def test_an_effect_outside_the_library_is_unexplained(azimuth):
+    """A 3.5 Hz torque ripple on the dish that the recording does not carry: no library family claims it."""
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.replay import Replayer
+    from gmrt_doctor.truth import synthesize
+    from gmrt_sim.batch import Scenario, Simulator
+    rec = synthesize(azimuth, 'composite', np.random.default_rng(7), noise_scale=0.5)
+    # the same test with an unrecorded disturbance torque on the dish
+    rp = Replayer(rec, azimuth)
+    sc = rp.scenario()
+    sc.wind = lambda t: 3.0e4 * np.sin(2 * np.pi * 3.5 * np.asarray(t))
+    res = Simulator(azimuth).run(sc)
+    for n in ('V_tacho', 'I_a', 'V_cmd'):
+        rec.analog[n] = rec.analog[n] + np.interp(rec.t, res.t, res.signal(n)) - rp.run(azimuth).analog[n]
+    d = diagnose(rec, azimuth, candidates=_lib('stiffness', 'inertia', 'backlash'), jobs=2)
+    assert d.verdict == 'unexplained'
+    assert d.remainder['mismatched_signals']
+    assert not d.confident
+
+
+def test_implausible_fit_is_flagged_not_claimed(azimuth):
+    """A current loop of 2 Hz cannot serve a 2.7 Hz velocity loop: flagged, never a finding."""
+    from gmrt_doctor.effects import CurrentLoopGain, Inductance
+    p = azimuth
+    c = CurrentLoopGain()
+    from gmrt_doctor.effects import gain_for_bandwidth
+    assert c.plausible(p, {'forward_gain': gain_for_bandwidth(p, 2.0)})
+    assert c.plausible(p, {'forward_gain': gain_for_bandwidth(p, 20.0)}) is None
+    assert Inductance().plausible(p, {'L_a': 1.0}) is None
+
+
+# ------------------------------------------------------------------ the recording's own facts
+def test_a_controller_swap_is_replayed_from_the_recorded_demand(azimuth):
+    """A position step with a swap to the LQG and back: replayed from the applied demand, nothing is claimed."""
+    import os
+    from pathlib import Path
+    import yaml
+    from gmrt_doctor.bagio import recording_from_graph
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import scenario_from_dict
+    root = Path(os.environ['GMRT_ROOT'])
+    doc = yaml.safe_load((root / 'config' / 'scenarios' / 'position_step.yaml').read_text())
+    doc.update(duration=30.0, switches=[{'t': 8.0, 'controller': 'lqg'}, {'t': 18.0, 'controller': 'position_loop'}])
+    res = GraphRunner(scenario_from_dict(doc, base=root / 'config' / 'scenarios')).run()
+    rec = recording_from_graph(res, {k: v for k, v in doc.items() if k not in ('params', 'overrides')})
+    assert set(rec.meta['controllers']) == {'position_loop', 'lqg'}
+    d = diagnose(rec, azimuth, candidates=_lib('backlash', 'coulomb_friction/stiction', 'delay/demand'), jobs=2)
+    assert any('swapped' in n for n in d.notes), d.notes
+    assert d.verdict == 'none', (d.verdict, d.located['signals'])
