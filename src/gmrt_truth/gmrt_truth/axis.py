@@ -92,7 +92,7 @@ def load_axis(config_path: str) -> Axis:
     ax['bl_mg_K'] = ax['K_mg']
     ax['soft_knee'] = 1.0
     ax['kt_p'] = 4.0
-    ax['J_x'] = 1.0
+    ax['J_x'] = ax['J_y'] = 1.0
     if e.backlash.enabled and e.backlash.width > 0:
         ax['bl_gp_half'] = 0.5 * e.backlash.width
     if e.delay.enabled and e.delay.seconds > 0:

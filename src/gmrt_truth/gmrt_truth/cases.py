@@ -132,7 +132,7 @@ def draw_daq(rng: np.random.Generator, loop: str) -> dict:
     from .daq import CHANNELS, NOMINAL_NOISE
     rate = float(rng.choice([200.0, 250.0, 400.0, 500.0, 1000.0]))
     noise = {ch: NOMINAL_NOISE[ch] * float(math.exp(rng.uniform(math.log(0.5), math.log(2.0)))) for ch in CHANNELS}
-    mains = {ch: (noise[ch] * _u(rng, 0.0, 1.5), _u(rng, 0.0, 2 * math.pi)) for ch in CHANNELS}
+    mains = {ch: [noise[ch] * _u(rng, 0.0, 1.5), _u(rng, 0.0, 2 * math.pi)] for ch in CHANNELS}
     order = [str(c) for c in rng.permutation(CHANNELS)]
     spacing = _u(rng, 0.02, 0.25) / rate
     skew = {ch: order.index(ch) * spacing for ch in CHANNELS}
@@ -160,6 +160,8 @@ def draw_case(rng: np.random.Generator, category: str, family: str | None = None
         raise ValueError(f'unknown category {category!r}; expected one of {", ".join(CATEGORIES)}')
     effects = []
     if category == 'single':
+        if form and not family:
+            raise ValueError(f'draw_case: form {form!r} needs its family (form names repeat across families)')
         fam = family or str(rng.choice(FAMILIES))
         if fam not in FAMILIES:
             raise ValueError(f'unknown family {fam!r}; families: {", ".join(FAMILIES)}')

@@ -17,7 +17,7 @@ current_saturation         limits 40-70 A (configured 80 A); foldback 55-80 A at
 quantization               encoder 13-15 bits (17 configured); DAC 8-10 bits (12)
 delay                      20-150 ms outside the velocity loop, 10-50 ms inside it
 inertia, stiffness         J_uc / J_c / J_m, K_ad / K_gp / K_mg off by 20-50 % (either sign)
-motor_resistance           R_m off by 20-50 %; hot and heating (effective +20-50 %)
+motor_resistance           R_m off by 20-50 %; hot and heating (effective +15-45 %); brush drop 3-8 V
 torque_constant            K_t (or K_t and K_b) off by 20-50 %; saturating above 50-90 A
 tacho_gain                 5-20 % (either sign); tacho_offset 20-80 mV; current_sense_gain 5-20 %
 out_of_library             a 3-4 Hz structural mode, torque ripple, pinion eccentricity,
@@ -328,8 +328,10 @@ _add(family='current_loop_bandwidth', name='pi_resistor', tests=FAST_TESTS,
      describe=lambda p: f"MCC PI resistor R22 x{p['R22_factor']:.2f} (lower proportional gain)",
      physical=_bw_phys)
 _add(family='current_loop_bandwidth', name='forward_gain', doctor=True, tests=FAST_TESTS,
-     where='the loop-gain factor at the PI output lower (the doctor\'s form)',
-     draw=_bw_target, apply=_apply_bw('forward_gain', 1e-3, 1.0, 'rel', 'forward_gain_factor'),
+     where='the loop-gain factor at the PI output lower (the doctor\'s form; its -3 dB point runs continuously '
+           'to 17 Hz, then jumps to 140 Hz at half the gain, so the target is drawn in 5-16 Hz)',
+     draw=lambda rng: {'bandwidth_target_hz': _logu(rng, 5.0, 16.0)},
+     apply=_apply_bw('forward_gain', 1e-3, 1.0, 'rel', 'forward_gain_factor'),
      describe=lambda p: (f"current-loop gain x{p.get('forward_gain_factor', float('nan')):.3f}: closed loop "
                          f"{p['bandwidth_target_hz']:.1f} Hz"),
      physical=_bw_phys)
@@ -357,11 +359,16 @@ def _sat_phys(nominal, ax, prm, run):
     kind = ax['lim_kind']
     if kind == 2.0:        # soft: the highest current the command reached while limited
         i_max = float(lim.max()) if lim.size else ax['I_lim']
+    elif kind == 1.0 and m.any():     # the armature limiter: the current it held (threshold + its droop)
+        i_max = float(np.mean(np.abs(run.y[m, Y.I_a])))
     elif lim.size:
         i_max = float(np.mean(lim))
     else:
         i_max = ax['I_lim'] if kind else ax['V_clamp'] * ax.dc_gain
-    return {'I_max': i_max, 'active_s': float(m.sum() * dt), 'I_peak': float(np.max(np.abs(run.y[:, Y.I_a])))}
+    out = {'I_max': i_max, 'active_s': float(m.sum() * dt), 'I_peak': float(np.max(np.abs(run.y[:, Y.I_a])))}
+    if kind:
+        out['I_threshold'] = ax['I_lim']
+    return out
 
 
 def _draw_ilim(rng):
@@ -379,7 +386,7 @@ _add(family='current_saturation', name='command_clamp', doctor=True, tests=BIG_C
 
 
 def _draw_arm(rng):
-    return {'I_max': _u(rng, 40.0, 70.0), 'limiter_gain': _u(rng, 5.0, 20.0)}
+    return {'I_max': _u(rng, 40.0, 70.0), 'limiter_gain': _u(rng, 10.0, 25.0)}
 
 
 def _apply_arm(ax, p, s):
@@ -548,6 +555,33 @@ for fam, keys, doctor_keys, what in (
              physical=_dev_phys(key))
 
 
+def _draw_hardening(rng):
+    return {'small_signal_ratio': _u(rng, 0.4, 0.7), 'd_h_urad': _u(rng, 20.0, 80.0)}
+
+
+def _apply_hardening(ax, p, s):
+    ax['bl_gp_K'] = ax['K_gp'] * p['small_signal_ratio']
+    ax['gp_dh'] = p['d_h_urad'] * 1e-6
+
+
+def _hardening_phys(nominal, ax, p, run):
+    d = run.y[:, Y.theta_g] / ax['N_s'] - run.y[:, Y.theta_c]
+    tangent = p['small_signal_ratio'] * (1.0 + 3.0 * (d / ax['gp_dh']) ** 2)
+    k = float(np.mean(tangent))
+    return {'parameter': 'K_gp', 'deviation': k - 1.0, 'value': ax['K_gp'] * k,
+            'nominal': nominal['K_gp'], 'deviation_small_signal': p['small_signal_ratio'] - 1.0,
+            'note': 'deviation: the time-mean of the tangent mesh stiffness over the test, relative to K_gp'}
+
+
+_add(family='stiffness', name='mesh_hardening', tests=VELOCITY_TESTS,
+     where='pinion / bull-gear mesh stiffness rising with the transmitted torque (Hertzian contact): '
+           'K (1 + 3 (d/d_h)^2) tangent, soft at small load',
+     draw=_draw_hardening, apply=_apply_hardening,
+     describe=lambda p: (f"mesh stiffness {p['small_signal_ratio']:.2f} K_gp at small load, hardening over "
+                         f"{p['d_h_urad']:.0f} urad of mesh twist"),
+     physical=_hardening_phys)
+
+
 def _draw_thermal(rng):
     return {'start_rise': _u(rng, 0.12, 0.35), 'R_th': _u(rng, 0.05, 0.2), 'tau_th': _u(rng, 30.0, 120.0)}
 
@@ -575,6 +609,32 @@ _add(family='motor_resistance', name='thermal', tests=FAST_TESTS + ('position_st
      describe=lambda p: (f"hot winding: R_m +{100 * p['start_rise']:.0f} % at the start, heating "
                          f"{p['R_th']:.2f} K/W over {p['tau_th']:.0f} s"),
      physical=_thermal_phys)
+
+
+def _draw_brush(rng):
+    return {'V_brush': _u(rng, 3.0, 8.0), 'I_knee': _u(rng, 0.5, 2.0)}
+
+
+def _apply_brush(ax, p, s):
+    ax['V_brush'], ax['I_brush'] = p['V_brush'], p['I_knee']
+
+
+def _brush_phys(nominal, ax, p, run):
+    I = run.y[:, Y.I_a]
+    v = ax['V_brush'] * np.tanh(I / ax['I_brush'])
+    w = np.sum(I * I)
+    dr = float(np.sum(v * I) / w) if w > 0 else 0.0      # least squares: the resistance that drops the same
+    return {'parameter': 'R_m', 'deviation': dr / nominal['R_m'], 'value': nominal['R_m'] + dr,
+            'nominal': nominal['R_m'], 'I_rms': float(np.sqrt(np.mean(I * I))),
+            'note': 'deviation: the resistance a linear fit of the brush drop over this test gives, relative to R_m'}
+
+
+_add(family='motor_resistance', name='brush_drop', tests=FAST_TESTS + ('position_step',),
+     where='worn brushes / commutator film: a contact drop V_b tanh(I / I_knee) in the armature circuit, '
+           'almost independent of the current (a resistance that looks larger at small currents)',
+     draw=_draw_brush, apply=_apply_brush,
+     describe=lambda p: f"brush contact drop {p['V_brush']:.1f} V (knee {p['I_knee']:.1f} A)",
+     physical=_brush_phys)
 
 
 def _apply_flux(ax, p, s):
@@ -687,11 +747,21 @@ _add(family='current_sense_gain', name='daq_channel', tests=ALL_TESTS,
 
 # ----------------------------------------------------------------------- out of library
 def _draw_mode(rng):
-    return {'frequency_hz': _u(rng, 3.0, 4.0), 'mass_ratio': _u(rng, 0.05, 0.2), 'damping_ratio': _u(rng, 0.02, 0.05)}
+    return {'frequency_hz': _u(rng, 3.0, 4.0), 'mass_ratio': _u(rng, 0.3, 1.0), 'damping_ratio': _u(rng, 0.02, 0.05)}
 
 
 def _apply_mode(ax, p, s):
-    jx = p['mass_ratio'] * ax['J_c']
+    jy = p['mass_ratio'] * ax['J_c']
+    ky = jy * (2 * math.pi * p['frequency_hz']) ** 2
+    ax['J_y'], ax['K_y'], ax['B_y'] = jy, ky, 2 * p['damping_ratio'] * math.sqrt(ky * jy)
+
+
+def _draw_mount(rng):
+    return {'frequency_hz': _u(rng, 3.0, 4.0), 'frame_inertia': _u(rng, 0.3, 1.0), 'damping_ratio': _u(rng, 0.02, 0.04)}
+
+
+def _apply_mount(ax, p, s):
+    jx = p['frame_inertia']
     kx = jx * (2 * math.pi * p['frequency_hz']) ** 2
     ax['J_x'], ax['K_x'], ax['B_x'] = jx, kx, 2 * p['damping_ratio'] * math.sqrt(kx * jx)
 
@@ -724,9 +794,17 @@ def _apply_dist(ax, p, s):
 
 OUT_OF_LIBRARY = 'out_of_library'
 _add(family=OUT_OF_LIBRARY, name='structural_mode', tests=VELOCITY_TESTS,
-     where='an unmodelled body on the dish (feed legs, counterweight) with its own mode near 3-4 Hz',
+     where='an unmodelled structural mode near 3-4 Hz: an appendage of the dish (feed legs, counterweight arm) '
+           'on its own spring; below its frequency it moves with the dish',
      draw=_draw_mode, apply=_apply_mode,
-     describe=lambda p: (f"structural mode {p['frequency_hz']:.2f} Hz, {100 * p['mass_ratio']:.0f} % of J_c, "
+     describe=lambda p: (f"structural mode {p['frequency_hz']:.2f} Hz: an appendage of {100 * p['mass_ratio']:.0f} % "
+                         f"of J_c, damping {p['damping_ratio']:.3f}"),
+     physical=lambda n, ax, p, r: dict(p))
+_add(family=OUT_OF_LIBRARY, name='motor_mount_mode', tests=VELOCITY_TESTS,
+     where='a 3-4 Hz mode of the motor frame on a resilient torque arm: the tacho (on the frame) and the back-EMF '
+           'see the rotor speed relative to the frame, which takes the torque reaction',
+     draw=_draw_mount, apply=_apply_mount,
+     describe=lambda p: (f"motor-mount mode {p['frequency_hz']:.2f} Hz: frame {p['frame_inertia']:.2f} kg m^2, "
                          f"damping {p['damping_ratio']:.3f}"),
      physical=lambda n, ax, p, r: dict(p))
 _add(family=OUT_OF_LIBRARY, name='torque_ripple', tests=VELOCITY_TESTS + ('position_step',),

@@ -30,7 +30,8 @@ STATES = (
     ('v_C5v', 'V'),                                  # counter-torque card lag capacitor C5 (eq 2.9)
     ('E_lag', 'V'),                                  # amplifier output through its lag (effect; = E_a target when off)
     ('dT', 'K'),                                     # winding temperature rise (effect)
-    ('theta_x', 'rad'), ('omega_x', 'rad/s'),        # an extra structural body on the dish (out-of-library effect)
+    ('theta_x', 'rad'), ('omega_x', 'rad/s'),        # motor frame on a resilient mount (out-of-library effect)
+    ('theta_y', 'rad'), ('omega_y', 'rad/s'),        # an appendage on the dish with its own mode (out of library)
 )
 
 #: parameter vector entries (units); effects have neutral values when off
@@ -54,6 +55,8 @@ PARAMS = (
     'bl_gp_half', 'bl_gp_K', 'bl_gp_C',
     # gearbox (half width rad at the gearbox output = pinion shaft)
     'bl_mg_half', 'bl_mg_K', 'bl_mg_C',
+    # pinion / bull-gear mesh hardening with load (Hertzian contact): f = K d (1 + (d / d_h)^2) (d_h 0: linear)
+    'gp_dh',
     # amplifier first-order lag (s, 0: none); amplifier dead zone (V, out of library)
     'tau_amp', 'E_dz',
     # limits beyond the card clamp: kind (0 none, 1 armature-current limiter, 2 soft limit of the
@@ -66,11 +69,16 @@ PARAMS = (
     'gA_loop', 'offA_loop', 'gcs_loop',
     # winding heating: copper coefficient (1/K), thermal resistance (K/W), time constant (s; 0: off)
     'alpha_cu', 'R_th', 'tau_th',
+    # brush contact drop: V_brush tanh(I / I_brush) in the armature circuit (V, A; 0: none)
+    'V_brush', 'I_brush',
     # torque-constant saturation: K_t(I) = K_t / (1 + (|I|/I_sat)^p)^(1/p) (I_sat 0: off)
     'I_sat', 'kt_p',
-    # out of library: cogging (N m, cycles per motor rev, phase), structural body (J, K, B),
+    # out of library: cogging (N m, cycles per motor rev, phase), motor frame on a resilient mount
+    # (frame inertia, mount stiffness and damping: its mode shows in the tacho and the back-EMF),
     # pinion eccentricity (transmission error, rad at the bull gear, once per pinion rev; phase)
     'cog_a', 'cog_n', 'cog_phi', 'J_x', 'K_x', 'B_x', 'ecc_a', 'ecc_phi',
+    # out of library: an appendage on the dish (inertia, stiffness, damping to J_c)
+    'J_y', 'K_y', 'B_y',
     # measurement set-up: 1 = velocity loop open, the demand input drives V_cmd directly
     'open_loop',
 )

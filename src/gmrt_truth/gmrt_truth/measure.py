@@ -57,7 +57,7 @@ def linearize(axis: Axis, open_loop: bool = True, dT0: float = 0.0):
         return dx.copy()
 
     scale = np.ones(N_STATES)
-    for i in (X.theta_m, X.theta_g, X.theta_c, X.theta_uc, X.theta_x):
+    for i in (X.theta_m, X.theta_g, X.theta_c, X.theta_uc, X.theta_y):
         scale[i] = 1e-6
     A = np.empty((N_STATES, N_STATES))
     for j in range(N_STATES):

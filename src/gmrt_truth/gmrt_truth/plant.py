@@ -52,8 +52,8 @@ __all__ = ['eval_rhs', 'run_steps', 'natural_modes', 'initial_modes', 'N_SIG', '
 
 # signals computed with the derivatives
 (S_VFREE, S_VCMD, S_VIN, S_VMCC, S_DV5F, S_DGP, S_DMG, S_TNM, S_TNC, S_EA, S_E1, S_VTA, S_VTB,
- S_ISENSE, S_TFM, S_LIMV, S_VD) = range(17)
-N_SIG = 17
+ S_ISENSE, S_TFM, S_LIMV, S_VD, S_WT) = range(18)
+N_SIG = 18
 #: mode value of an element that is absent (no dead band, no friction, no dead zone)
 ABSENT = 2
 N_BISECT = 12
@@ -107,10 +107,13 @@ def _break_level(th_m, th_c, p):
 
 
 @njit(cache=True, inline='always')
-def _mesh(mode, K, C, half, d, dd):
-    """Mesh force of a spring with a dead band of +-half: ABSENT = plain spring; +-1 in contact
-    (force K (d -+ half) + C dd, never pulling); 0 in the gap."""
+def _mesh(mode, K, C, half, d, dd, dh):
+    """Mesh force of a spring with a dead band of +-half: ABSENT = plain spring (hardening as
+    K d (1 + (d/dh)^2) when dh > 0); +-1 in contact (force K (d -+ half) + C dd, never pulling); 0 in the gap."""
     if mode == ABSENT:
+        if dh > 0.0:
+            r = d / dh
+            return K * d * (1.0 + r * r)
         return K * d
     if mode == 0:
         return 0.0
@@ -125,13 +128,18 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
     """Derivatives dx of state x at time t with demand ud (V) and wind tw (N m) in modes md;
     the signals into sg (see S_*)."""
     wm = x[X.omega_m]
+    # the motor frame on a resilient mount (out of library): the tacho and the back-EMF see the rotor
+    # speed relative to the frame, the frame takes the reaction of the electromagnetic torque
+    mount = p[P.K_x] > 0.0
+    wr = wm - x[X.omega_x] if mount else wm
+    sg[S_WT] = wr
     # ---- tachos (sensor faults at the tacho A terminals feed both the loop and the DAQ)
     kt = p[P.k_tacho]
     gA = 1.0 + p[P.gA_loop]
     offA = p[P.offA_loop]
-    sg[S_VTA] = kt * gA * wm + offA
-    sg[S_VTB] = kt * wm
-    wd = wm
+    sg[S_VTA] = kt * gA * wr + offA
+    sg[S_VTB] = kt * wr
+    wd = wr
     if p[P.d_tacho] > 0.0:
         wd = _delayed(hist, hm, hh, 0, t - p[P.d_tacho], h)
     vta = kt * gA * wd + offA
@@ -171,7 +179,7 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
         if lm != 0:
             vmcc = lm * (kl + (L - kl) * math.tanh((lm * vin - kl) / (L - kl)))
     elif kind == 3.0:
-        limv = max(p[P.fold_floor], p[P.I_lim] - p[P.fold_k] * abs(wm)) / dcg
+        limv = max(p[P.fold_floor], p[P.I_lim] - p[P.fold_k] * abs(wr)) / dcg
         if lm != 0:
             vmcc = lm * limv
     sg[S_LIMV] = limv
@@ -221,7 +229,10 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
     if p[P.I_sat] > 0.0:
         pe = p[P.kt_p]
         Kt = Kt / (1.0 + (abs(I) / p[P.I_sat]) ** pe) ** (1.0 / pe)
-    dx[X.I_a] = (ea - p[P.K_b] * wm - R * I) / p[P.L_a]
+    vb = 0.0
+    if p[P.V_brush] > 0.0:
+        vb = p[P.V_brush] * math.tanh(I / p[P.I_brush])
+    dx[X.I_a] = (ea - p[P.K_b] * wr - R * I - vb) / p[P.L_a]
     th_m, th_g, th_c = x[X.theta_m], x[X.theta_g], x[X.theta_c]
     tau_m = Kt * I
     if p[P.cog_a] != 0.0:
@@ -230,7 +241,7 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
     N, Ns = p[P.N], p[P.N_s]
     wg, wc = x[X.omega_g], x[X.omega_c]
     dmg = th_m / N - th_g
-    f_mg = _mesh(md[M.mesh_mg], p[P.bl_mg_K], p[P.bl_mg_C], p[P.bl_mg_half], dmg, wm / N - wg)
+    f_mg = _mesh(md[M.mesh_mg], p[P.bl_mg_K], p[P.bl_mg_C], p[P.bl_mg_half], dmg, wm / N - wg, 0.0)
     sg[S_DMG] = dmg
     dgp = th_g / Ns - th_c
     ddgp = wg / Ns - wc
@@ -238,7 +249,7 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
         ph = th_g + p[P.ecc_phi]
         dgp -= p[P.ecc_a] * math.sin(ph)
         ddgp -= p[P.ecc_a] * math.cos(ph) * wg
-    f_gp = _mesh(md[M.mesh_gp], p[P.bl_gp_K], p[P.bl_gp_C], p[P.bl_gp_half], dgp, ddgp)
+    f_gp = _mesh(md[M.mesh_gp], p[P.bl_gp_K], p[P.bl_gp_C], p[P.bl_gp_half], dgp, ddgp, p[P.gp_dh])
     sg[S_DGP] = dgp
     # ---- motor with friction
     tnm = tau_m - (p[P.B_m] + p[P.B_fx]) * wm - f_mg / N
@@ -261,15 +272,21 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
     # ---- dish (controlled inertia) and quadripod (uncontrolled)
     th_uc, wuc = x[X.theta_uc], x[X.omega_uc]
     kad = p[P.K_ad] * (th_c - th_uc) + p[P.B_uc] * (wc - wuc)
-    fx = 0.0
-    if p[P.K_x] > 0.0:
-        fx = p[P.K_x] * (th_c - x[X.theta_x]) + p[P.B_x] * (wc - x[X.omega_x])
+    if mount:
         dx[X.theta_x] = x[X.omega_x]
-        dx[X.omega_x] = fx / p[P.J_x]
+        dx[X.omega_x] = (-tau_m - p[P.K_x] * x[X.theta_x] - p[P.B_x] * x[X.omega_x]) / p[P.J_x]
     else:
         dx[X.theta_x] = 0.0
         dx[X.omega_x] = 0.0
-    tnc = f_gp - kad - p[P.B_c] * wc + tw - fx
+    fy = 0.0
+    if p[P.K_y] > 0.0:
+        fy = p[P.K_y] * (th_c - x[X.theta_y]) + p[P.B_y] * (wc - x[X.omega_y])
+        dx[X.theta_y] = x[X.omega_y]
+        dx[X.omega_y] = fy / p[P.J_y]
+    else:
+        dx[X.theta_y] = 0.0
+        dx[X.omega_y] = 0.0
+    tnc = f_gp - kad - p[P.B_c] * wc + tw - fy
     sg[S_TNC] = tnc
     fc = md[M.fric_c]
     if fc == 0:
@@ -476,7 +493,7 @@ def run_steps(x, md, t0, h, ud, tw, p, hist, hm, hh, rec_every, out, row0, count
         # step end: signals in the final modes, history, record
         if not fresh:
             eval_rhs(t + h, x, u3[2], w3[2], p, md, hist, hm, hh, h, dx, sg)
-        push_history(hist, hm, hh, t + h, x[X.omega_m], sg[S_VCMD])
+        push_history(hist, hm, hh, t + h, sg[S_WT], sg[S_VCMD])
         if rec_every > 0 and (k + 1) % rec_every == 0:
             r = row0 + rows
             out[r, Y.theta_c] = x[X.theta_c]
@@ -498,7 +515,7 @@ def run_steps(x, md, t0, h, ud, tw, p, hist, hm, hh, rec_every, out, row0, count
 
 
 def new_history(p: np.ndarray, h: float, t0: float, omega0: float, vcmd0: float):
-    """Ring buffers for the delayed signals (omega_m, V_cmd), filled with their initial values."""
+    """Ring buffers for the delayed signals (tacho speed, V_cmd), filled with their initial values."""
     d = max(float(p[P.d_tacho]), float(p[P.d_cmd]), 0.0)
     L = int(math.ceil(d / h)) + 4
     hist = np.empty((2, L))
@@ -507,4 +524,4 @@ def new_history(p: np.ndarray, h: float, t0: float, omega0: float, vcmd0: float)
     return hist, np.array([t0]), np.array([0], dtype=np.int64)
 
 
-assert N_OUTPUTS == 14 and N_STATES == 18
+assert N_OUTPUTS == 14 and N_STATES == 20

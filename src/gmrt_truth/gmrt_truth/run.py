@@ -105,14 +105,17 @@ def tracking_state(axis: Axis, rate: float, theta0: float, tau_w: float = 0.0, d
     if p[P.tau_amp] > 0:
         unknown.append(X.E_lag)
     has_x = p[P.K_x] > 0
+    has_y = p[P.K_y] > 0
     resid_idx = [X.omega_m, X.omega_g, X.omega_c, X.omega_uc, X.I_a, X.v_C5, X.v_C6, X.v_C4a, X.v_C4b, X.v_C5v]
     if p[P.tau_amp] > 0:
         resid_idx.append(X.E_lag)
     if has_x:
         resid_idx.append(X.omega_x)
+    if has_y:
+        resid_idx.append(X.omega_y)
 
     def state(z):
-        # z = [d_mg, d_gp, d_ad, (d_x), circuit unknowns..., V_d]
+        # z = [d_mg, d_gp, d_ad, (theta_x: the mount's static twist), circuit unknowns..., V_d]
         x = np.zeros(N_STATES)
         i = 0
         d_mg, d_gp, d_ad = z[0], z[1], z[2]
@@ -122,18 +125,21 @@ def tracking_state(axis: Axis, rate: float, theta0: float, tau_w: float = 0.0, d
         x[X.theta_m] = p[P.N] * (x[X.theta_g] + d_mg)
         x[X.theta_uc] = theta0 - d_ad
         if has_x:
-            x[X.theta_x] = theta0 - z[i]
+            x[X.theta_x] = z[i]
+            i += 1
+        if has_y:
+            x[X.theta_y] = theta0 - z[i]
             i += 1
         for j in unknown:
             x[j] = z[i]
             i += 1
         x[X.omega_m], x[X.omega_g] = rate * ratio_m, rate * ratio_g
-        x[X.omega_c] = x[X.omega_uc] = x[X.omega_x] = rate
+        x[X.omega_c] = x[X.omega_uc] = x[X.omega_y] = rate
         x[X.dT] = dT0
         return x, z[i]
 
-    n = 3 + int(has_x) + len(unknown) + 1
-    scale = np.array([1e-6, 1e-6, 1e-6] + ([1e-6] if has_x else []) + [1.0] * len(unknown) + [1.0])
+    n = 3 + int(has_x) + int(has_y) + len(unknown) + 1
+    scale = np.array([1e-6, 1e-6, 1e-6] + [1e-6] * (int(has_x) + int(has_y)) + [1.0] * len(unknown) + [1.0])
     hist, hm, hh = new_history(p, H_STEP, 0.0, rate * ratio_m, 0.0)
     dx = np.zeros(N_STATES)
     sg = np.zeros(N_SIG)
@@ -183,7 +189,7 @@ def tracking_state(axis: Axis, rate: float, theta0: float, tau_w: float = 0.0, d
 def _resid_scale(idx):
     s = np.ones(len(idx))
     for k, i in enumerate(idx):
-        if i in (X.omega_m, X.omega_g, X.omega_c, X.omega_uc, X.omega_x):
+        if i in (X.omega_m, X.omega_g, X.omega_c, X.omega_uc, X.omega_x, X.omega_y):
             s[k] = 1e-3
     return s
 
@@ -226,7 +232,7 @@ def simulate(axis: Axis, drive: Drive, h: float = H_STEP, rec_dt: float = REC_DT
         dT0 = axis.digital.get('dT0', 0.0) if p[P.tau_th] > 0 else 0.0
         x, vd0, md = tracking_state(axis, drive.rate, drive.theta0, tw0, dT0)
     elif drive.initial == 'rest':
-        x[X.theta_c] = x[X.theta_uc] = x[X.theta_x] = drive.theta0
+        x[X.theta_c] = x[X.theta_uc] = x[X.theta_y] = drive.theta0
         x[X.theta_g] = drive.theta0 * p[P.N_s]
         x[X.theta_m] = drive.theta0 * p[P.N] * p[P.N_s]
         md = initial_modes(p)
@@ -245,7 +251,8 @@ def simulate(axis: Axis, drive: Drive, h: float = H_STEP, rec_dt: float = REC_DT
         test_st[t_st < 0] = 0.0
     wind_st = _stages(drive.wind, 0.0, n, h)
     dac_shift = int(round((d['compute_delay'] + d['demand_delay']) / h))
-    dac_step = np.full(n + dac_shift + n_tick, vd0)
+    dac_step = np.full(n + dac_shift + n_tick, dac_volts(vd0 * 2048.0 / d['dac_range'], d['dac_bits'], d['dac_range'])
+                       if closed else 0.0)
     vmax = p[P.V_d_max]
     # ---- history buffers (delayed tacho and current command), initial outputs
     hist, hm, hh = new_history(p, h, 0.0, float(x[X.omega_m]), 0.0)

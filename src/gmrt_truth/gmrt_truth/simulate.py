@@ -18,7 +18,7 @@ from .run import Drive, simulate
 from .servo import Encoder
 from .wind import Gusts
 
-__all__ = ['simulate_case', 'build', 'recording']
+__all__ = ['simulate_case', 'run_case', 'build', 'recording']
 
 WIND_RATE = 20.0        # Hz, wind/torque samples
 
@@ -79,15 +79,12 @@ def _scenario(case: Case) -> dict:
     return sc
 
 
-def simulate_case(case: Case, config_path: str, bag_path: str) -> dict:
-    """Simulate `case` on the axis of `config_path`, write the bag to `bag_path` (atomically),
-    and return the truth: {'effects': [{family, form, description, physical, params}],
-    'out_of_library': [...], 'test', 'daq', 'seconds'}."""
+def run_case(case: Case, config_path: str):
+    """Simulate `case` and record it: (truth without the bag's name, recording dict, run)."""
     t0 = time.perf_counter()
     nominal, axis, setup, effects, drive, gen, wind = build(case, config_path)
     run = simulate(axis, drive)
     rec = recording(case, axis, setup, run, gen, wind)
-    write_bag(bag_path, rec, _scenario(case), TEST_KIND[case.test['kind']])
     lib, ool = [], []
     for e in effects:
         f = form(e['family'], e['form'])
@@ -95,11 +92,26 @@ def simulate_case(case: Case, config_path: str, bag_path: str) -> dict:
                  'where': f.where, 'doctor_form': f.doctor,
                  'physical': _jsonable(f.physical(nominal, axis, e['params'], run)), 'params': _jsonable(e['params'])}
         (ool if e['family'] == 'out_of_library' else lib).append(entry)
-    return {'category': case.category, 'effects': lib, 'out_of_library': ool, 'test': _jsonable(case.test),
-            'test_kind': TEST_KIND[case.test['kind']], 'daq': _jsonable(case.daq), 'seed': case.seed,
-            'bag': str(Path(bag_path)), 'events': run.events, 'duration': float(case.test['duration']),
-            'seconds': time.perf_counter() - t0, 'simulation_seconds': run.seconds,
-            'simulation_cpu_seconds': run.cpu_seconds}
+    truth = {'category': case.category, 'effects': lib, 'out_of_library': ool, 'test': _jsonable(case.test),
+             'test_kind': TEST_KIND[case.test['kind']], 'daq': _jsonable(case.daq), 'seed': case.seed,
+             'events': run.events, 'duration': float(case.test['duration']),
+             'seconds': time.perf_counter() - t0, 'simulation_seconds': run.seconds,
+             'simulation_cpu_seconds': run.cpu_seconds}
+    return truth, rec, run
+
+
+def simulate_case(case: Case, config_path: str, bag_path: str) -> dict:
+    """Simulate `case` on the axis of `config_path`, write the bag to `bag_path` (atomically),
+    and return the truth: {'effects': [{family, form, description, physical, params}],
+    'out_of_library': [...], 'test', 'daq', 'seconds', ...} (see the package docstring)."""
+    t0 = time.perf_counter()
+    if Path(bag_path).exists():
+        raise FileExistsError(f'{bag_path} exists already; give a new bag path')
+    truth, rec, _ = run_case(case, config_path)
+    write_bag(bag_path, rec, _scenario(case), TEST_KIND[case.test['kind']])
+    truth['bag'] = str(Path(bag_path))
+    truth['seconds'] = time.perf_counter() - t0
+    return truth
 
 
 def _jsonable(v):
