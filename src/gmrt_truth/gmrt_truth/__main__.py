@@ -68,8 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog=f'python -m gmrt_truth{"" if cmd == "make" else " " + cmd}',
                                  description=__doc__.split('\n\n')[0])
     if cmd == 'list':
-        from .effects import FORMS_LIST
-        for f in FORMS_LIST:
+        from .effects import FORMS, FORMS_LIST
+        order = list(FORMS)
+        for f in sorted(FORMS_LIST, key=lambda f: order.index(f.family)):
             print(f"{f.family:24s} {f.name:22s} {'(doctor form) ' if f.doctor else ''}{f.where}")
         return 0
     _case_args(ap)

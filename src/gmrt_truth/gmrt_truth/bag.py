@@ -83,8 +83,10 @@ def write_bag(path: str | os.PathLike, rec: dict, scenario: dict, test_kind: str
     ts = typestore()
     T = ts.types
     Header, Time = T['std_msgs/msg/Header'], T['builtin_interfaces/msg/Time']
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f'.{path.name}.'))
-    shutil.rmtree(tmp)
+    # write into a private directory beside the target, under the final name (rosbags names the storage
+    # file after its directory), then move it into place
+    work = Path(tempfile.mkdtemp(dir=path.parent, prefix=f'.{path.name}.'))
+    tmp = work / path.name
     frame = 'azimuth'
 
     def header(t):
@@ -143,14 +145,7 @@ def write_bag(path: str | os.PathLike, rec: dict, scenario: dict, test_kind: str
                 conns[topic] = w.add_connection('/' + topic, MSGS[topic], typestore=ts)
             w.write(conns[topic], ns, ts.serialize_cdr(msg, MSGS[topic]))
         w.close()
-        inner = tmp / f'{tmp.name}.mcap'
-        if inner.exists():       # rosbags names the storage file after the directory
-            final_inner = tmp / f'{path.name}.mcap'
-            inner.rename(final_inner)
-            meta = tmp / 'metadata.yaml'
-            meta.write_text(meta.read_text().replace(inner.name, final_inner.name))
         os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     return path

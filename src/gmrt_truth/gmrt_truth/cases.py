@@ -68,7 +68,7 @@ def draw_test(rng: np.random.Generator, kind: str, big_current: bool = False) ->
         dur = _u(rng, 30.0, 60.0)
         a = _sign(rng) * (_u(rng, 3.0, 4.5) if big_current else _u(rng, 0.5, 4.0))
         t0 = _u(rng, 0.5, 2.0)
-        rise = _u(rng, 0.05, 0.25) if (big_current or rng.random() < 0.3) else 0.0
+        rise = _u(rng, 0.0, 0.1) if big_current else (_u(rng, 0.05, 0.25) if rng.random() < 0.3 else 0.0)
         parts = [{'kind': 'step', 'amplitude': a, 't0': t0, 'rise': rise}]
         if rng.random() < 0.5:
             parts.append({'kind': 'step', 'amplitude': -a, 't0': t0 + dur * _u(rng, 0.35, 0.6), 'rise': rise})
@@ -80,23 +80,26 @@ def draw_test(rng: np.random.Generator, kind: str, big_current: bool = False) ->
                        'fT': _u(rng, 10.0, 30.0), 'T': dur - t0 - _u(rng, 0.5, 2.0), 't0': t0}
     elif kind == 'prbs':
         dur = _u(rng, 30.0, 60.0)
-        t['signal'] = {'kind': 'prbs', 'amplitude': _u(rng, 2.5, 4.0) if big_current else _u(rng, 0.3, 1.5),
+        t['signal'] = {'kind': 'prbs', 'amplitude': _u(rng, 1.5, 3.0) if big_current else _u(rng, 0.3, 1.5),
                        'bit_time': _u(rng, 0.05, 0.3), 't0': _u(rng, 0.5, 2.0), 'seed': int(rng.integers(1 << 30))}
     elif kind == 'staircase':
         dur = _u(rng, 30.0, 60.0)
         n = int(rng.integers(4, 9))
         levels = list(np.round(rng.uniform(-4.0, 4.0, n), 3))
-        if big_current:
-            levels[int(rng.integers(n))] = _sign(rng) * _u(rng, 3.5, 4.5)
+        if big_current:        # one big step: to +-3.5-4.5 V from the other side of zero
+            k = int(rng.integers(1, n))
+            s = _sign(rng)
+            levels[k] = s * _u(rng, 3.5, 4.5)
+            levels[k - 1] = -s * _u(rng, 0.5, 2.0)
         t0 = _u(rng, 0.5, 2.0)
         t['signal'] = {'kind': 'staircase', 'levels': [float(v) for v in levels], 't0': t0,
                        'dwell': (dur - t0 - 1.0) / n, 'rise': 0.0 if rng.random() < 0.5 else _u(rng, 0.1, 0.5)}
     elif kind == 'composite':
         dur = _u(rng, 50.0, 60.0)
-        a = _u(rng, 2.8, 4.0)
+        a = _u(rng, 3.2, 4.0)
         t1 = _u(rng, 0.7, 1.3)
         gap = _u(rng, 2.5, 3.5)
-        r1, r2 = _u(rng, 0.15, 0.4), _u(rng, 0.3, 0.6)
+        r1, r2 = _u(rng, 0.15, 0.3), _u(rng, 0.3, 0.5)
         sweep_t0 = t1 + 2 * gap + 2.0
         sweep_T = _u(rng, 25.0, 32.0)
         sine_t0 = sweep_t0 + sweep_T + 1.0

@@ -18,7 +18,7 @@ quantization               encoder 13-15 bits (17 configured); DAC 8-10 bits (12
 delay                      20-150 ms outside the velocity loop, 10-50 ms inside it
 inertia, stiffness         J_uc / J_c / J_m, K_ad / K_gp / K_mg off by 20-50 % (either sign)
 motor_resistance           R_m off by 20-50 %; hot and heating (effective +15-45 %); brush drop 3-8 V
-torque_constant            K_t (or K_t and K_b) off by 20-50 %; saturating above 50-90 A
+torque_constant            K_t (or K_t and K_b) off by 20-50 %; saturating (I_sat 35-55 A: -25..-65 % at 80 A)
 tacho_gain                 5-20 % (either sign); tacho_offset 20-80 mV; current_sense_gain 5-20 %
 out_of_library             a 3-4 Hz structural mode, torque ripple, pinion eccentricity,
                            an amplifier dead zone, an unrecorded disturbance torque
@@ -44,7 +44,7 @@ VELOCITY_TESTS = ('velocity_step', 'log_sweep', 'prbs', 'staircase', 'composite'
 POSITION_TESTS = ('position_step', 'position_ramp', 'tracking_gusts')
 ALL_TESTS = VELOCITY_TESTS + POSITION_TESTS
 #: tests with large currents (steps to near full current)
-BIG_CURRENT_TESTS = ('velocity_step', 'prbs', 'staircase', 'composite', 'position_step')
+BIG_CURRENT_TESTS = ('velocity_step', 'prbs', 'staircase', 'composite')   # a position step stays under 30 A
 #: tests with current-loop content (fast edges or a sweep to 20 Hz)
 FAST_TESTS = ('velocity_step', 'log_sweep', 'prbs', 'staircase', 'composite')
 
@@ -385,49 +385,32 @@ _add(family='current_saturation', name='command_clamp', doctor=True, tests=BIG_C
      describe=lambda p: f"current-command clamp at {p['I_max']:.1f} A", physical=_sat_phys)
 
 
-def _draw_arm(rng):
-    return {'I_max': _u(rng, 40.0, 70.0), 'limiter_gain': _u(rng, 10.0, 25.0)}
-
-
-def _apply_arm(ax, p, s):
-    ax['lim_kind'], ax['I_lim'], ax['G_lim'] = 1.0, p['I_max'], p['limiter_gain']
+def _apply_limiter(kind, keys):
+    """Apply an MCC-side limiter of `kind` (1 armature, 2 soft, 3 foldback): params -> axis entries."""
+    def apply(ax, p, s):
+        ax['lim_kind'] = kind
+        for pk, ak in keys.items():
+            ax[ak] = p[pk]
+    return apply
 
 
 _add(family='current_saturation', name='armature_limit', tests=BIG_CURRENT_TESTS,
      where='the amplifier\'s own fast current limiter on the armature current (E_a cut back above I_max)',
-     draw=_draw_arm, apply=_apply_arm,
+     draw=lambda rng: {'I_max': _u(rng, 40.0, 70.0), 'limiter_gain': _u(rng, 10.0, 25.0)},
+     apply=_apply_limiter(1.0, {'I_max': 'I_lim', 'limiter_gain': 'G_lim'}),
      describe=lambda p: f"armature-current limiter at {p['I_max']:.1f} A ({p['limiter_gain']:.0f} V/A)",
      physical=_sat_phys)
-
-
-def _draw_soft(rng):
-    return {'I_asymptote': _u(rng, 45.0, 75.0), 'knee': _u(rng, 0.6, 0.85)}
-
-
-def _apply_soft(ax, p, s):
-    ax['lim_kind'], ax['I_lim'], ax['soft_knee'] = 2.0, p['I_asymptote'], p['knee']
-
-
 _add(family='current_saturation', name='soft_limit', tests=BIG_CURRENT_TESTS,
      where='soft (tanh above a knee) limit of the current command at the MCC input (cmd A does not show it)',
-     draw=_draw_soft, apply=_apply_soft,
+     draw=lambda rng: {'I_asymptote': _u(rng, 45.0, 75.0), 'knee': _u(rng, 0.6, 0.85)},
+     apply=_apply_limiter(2.0, {'I_asymptote': 'I_lim', 'knee': 'soft_knee'}),
      describe=lambda p: (f"soft current limit: linear to {p['knee'] * p['I_asymptote']:.0f} A, tanh towards "
                          f"{p['I_asymptote']:.0f} A"),
      physical=_sat_phys)
-
-
-def _draw_fold(rng):
-    i0 = _u(rng, 55.0, 80.0)
-    return {'I_0': i0, 'slope': _u(rng, 0.2, 0.5), 'floor': _u(rng, 25.0, 35.0)}
-
-
-def _apply_fold(ax, p, s):
-    ax['lim_kind'], ax['I_lim'], ax['fold_k'], ax['fold_floor'] = 3.0, p['I_0'], p['slope'], p['floor']
-
-
 _add(family='current_saturation', name='foldback', tests=BIG_CURRENT_TESTS,
      where='speed-dependent current limit at the MCC input: max(floor, I_0 - slope |w_m|)',
-     draw=_draw_fold, apply=_apply_fold,
+     draw=lambda rng: {'I_0': _u(rng, 55.0, 80.0), 'slope': _u(rng, 0.2, 0.5), 'floor': _u(rng, 25.0, 35.0)},
+     apply=_apply_limiter(3.0, {'I_0': 'I_lim', 'slope': 'fold_k', 'floor': 'fold_floor'}),
      describe=lambda p: (f"foldback current limit {p['I_0']:.0f} A at rest, -{p['slope']:.2f} A per rad/s of motor "
                          f"speed, floor {p['floor']:.0f} A"),
      physical=_sat_phys)
@@ -485,38 +468,32 @@ def _delay_phys(nominal, ax, prm, run):
     return {'seconds': prm['seconds']}
 
 
-def _apply_digital(key):
+def _apply_delay(key, digital):
     def apply(ax, p, s):
-        ax.digital[key] = p['seconds']
+        if digital:
+            ax.digital[key] = p['seconds']
+        else:
+            ax[key] = p['seconds']
     return apply
 
 
-def _apply_param(key):
-    def apply(ax, p, s):
-        ax[key] = p['seconds']
-    return apply
-
-
-_add(family='delay', name='velocity_demand', doctor=True, tests=ALL_TESTS,
-     where='transport delay of the whole velocity demand (DAC + test input) into the card (the doctor\'s form)',
-     draw=lambda rng: {'seconds': _u(rng, 0.02, 0.15)}, apply=_apply_digital('demand_delay'),
-     describe=lambda p: f"velocity-demand delay {1e3 * p['seconds']:.0f} ms", physical=_delay_phys)
-_add(family='delay', name='test_input', tests=VELOCITY_TESTS,
-     where='the test-input path only (the generator\'s signal reaches the card late; its recording does not)',
-     draw=lambda rng: {'seconds': _u(rng, 0.02, 0.15)}, apply=_apply_digital('test_delay'),
-     describe=lambda p: f"test-input path delay {1e3 * p['seconds']:.0f} ms", physical=_delay_phys)
-_add(family='delay', name='tacho_feedback', tests=ALL_TESTS,
-     where='the tacho feedback to the card (inside the velocity loop; the recorded tacho is not delayed)',
-     draw=lambda rng: {'seconds': _u(rng, 0.01, 0.05)}, apply=_apply_param('d_tacho'),
-     describe=lambda p: f"tacho-feedback delay {1e3 * p['seconds']:.0f} ms", physical=_delay_phys)
-_add(family='delay', name='current_command', tests=ALL_TESTS,
-     where='the current command from the card to the MCC (inside the velocity loop; cmd A is recorded before it)',
-     draw=lambda rng: {'seconds': _u(rng, 0.01, 0.05)}, apply=_apply_param('d_cmd'),
-     describe=lambda p: f"current-command delay {1e3 * p['seconds']:.0f} ms", physical=_delay_phys)
-_add(family='delay', name='computation', tests=POSITION_TESTS,
-     where='the servo computer: the DAC is written some time after the encoder is read',
-     draw=lambda rng: {'seconds': _u(rng, 0.02, 0.09)}, apply=_apply_digital('compute_delay'),
-     describe=lambda p: f"position-loop computation delay {1e3 * p['seconds']:.0f} ms", physical=_delay_phys)
+# (name, where, tests, range s, the setting, in the servo computer's settings?, label); inside the velocity
+# loop 10-50 ms (above ~60 ms the loop goes unstable), outside it 20-150 ms. A steady track shows no delay.
+DELAY_TESTS = VELOCITY_TESTS + ('position_step',)
+for _name, _where, _tests, _rng, _key, _dig, _label in (
+        ('velocity_demand', 'transport delay of the whole velocity demand (DAC + test input) into the card '
+         '(the doctor\'s form)', DELAY_TESTS, (0.02, 0.15), 'demand_delay', True, 'velocity-demand delay'),
+        ('test_input', 'the test-input path only (the generator\'s signal reaches the card late; its recording '
+         'does not)', VELOCITY_TESTS, (0.02, 0.15), 'test_delay', True, 'test-input path delay'),
+        ('tacho_feedback', 'the tacho feedback to the card (inside the velocity loop; the recorded tacho is not '
+         'delayed)', DELAY_TESTS, (0.01, 0.05), 'd_tacho', False, 'tacho-feedback delay'),
+        ('current_command', 'the current command from the card to the MCC (inside the velocity loop; cmd A is '
+         'recorded before it)', DELAY_TESTS, (0.01, 0.05), 'd_cmd', False, 'current-command delay'),
+        ('computation', 'the servo computer: the DAC is written some time after the encoder is read',
+         ('position_step',), (0.02, 0.09), 'compute_delay', True, 'position-loop computation delay')):
+    _add(family='delay', name=_name, doctor=_name == 'velocity_demand', tests=_tests, where=_where,
+         draw=(lambda lo, hi: lambda rng: {'seconds': _u(rng, lo, hi)})(*_rng), apply=_apply_delay(_key, _dig),
+         describe=(lambda label: lambda p: f"{label} {1e3 * p['seconds']:.0f} ms")(_label), physical=_delay_phys)
 
 
 # ----------------------------------------------------------------------- parameter deviations
@@ -651,7 +628,7 @@ _add(family='torque_constant', name='flux', tests=ALL_TESTS,
 
 
 def _draw_ktsat(rng):
-    return {'I_sat': _u(rng, 50.0, 90.0), 'exponent': _u(rng, 3.0, 5.0)}
+    return {'I_sat': _u(rng, 35.0, 55.0), 'exponent': _u(rng, 2.0, 3.0)}
 
 
 def _apply_ktsat(ax, p, s):
@@ -832,8 +809,7 @@ FORMS_BY_KEY = {f.key: f for f in FORMS_LIST}
 #: the doctor's effect families (out of library excluded)
 FAMILIES = tuple(dict.fromkeys(f.family for f in FORMS_LIST if f.family != OUT_OF_LIBRARY))
 #: family -> its forms (out of library included under its own name)
-FORMS = {fam: tuple(f.name for f in FORMS_LIST if f.family == fam)
-         for fam in dict.fromkeys(f.family for f in FORMS_LIST)}
+FORMS = {fam: [f.name for f in FORMS_LIST if f.family == fam] for fam in dict.fromkeys(f.family for f in FORMS_LIST)}
 
 
 def form(family: str, name: str) -> Form:

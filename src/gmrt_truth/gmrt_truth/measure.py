@@ -77,43 +77,33 @@ def frequency_response(A: np.ndarray, B: np.ndarray, out: int, freqs: np.ndarray
     return np.array([np.linalg.solve(2j * np.pi * f * I - A, B)[out] for f in freqs])
 
 
+def _crossing(y: np.ndarray, level: float, last: bool) -> float:
+    """Frequency (Hz, log-linear between grid points) where y crosses `level` downwards:
+    the last such crossing of the grid, or the first."""
+    down = np.flatnonzero((y[:-1] >= level) & (y[1:] < level))
+    if down.size == 0:
+        return float(FREQS[-1] if np.all(y >= level) else FREQS[0])
+    i = down[-1] if last else down[0]
+    frac = (y[i] - level) / (y[i] - y[i + 1])
+    return float(np.exp(np.log(FREQS[i]) + frac * np.log(FREQS[i + 1] / FREQS[i])))
+
+
 def current_loop_bandwidth(axis: Axis, dT0: float = 0.0) -> float:
     """-3 dB bandwidth (Hz) of the truth's closed current loop V_cmd -> I_a (see the module doc)."""
     A, B = linearize(axis, open_loop=True, dT0=dT0)
     dc = abs(frequency_response(A, B, X.I_a, np.array([1e-3]))[0])
-    m = np.abs(frequency_response(A, B, X.I_a, FREQS))
-    target = dc / np.sqrt(2.0)
-    above = np.nonzero(m >= target)[0]
-    if above.size == 0:
-        return float(FREQS[0])
-    i = above[-1]
-    if i + 1 >= FREQS.size:
-        return float(FREQS[-1])
-    x0, x1 = np.log(FREQS[i]), np.log(FREQS[i + 1])
-    y0, y1 = m[i] - target, m[i + 1] - target
-    return float(np.exp(x0 - y0 * (x1 - x0) / (y1 - y0)))
-
-
-def is_stable(axis: Axis, open_loop: bool = False) -> bool:
-    """All small-signal poles in the left half plane (rigid-body and absent states excepted)."""
-    A, _ = linearize(axis, open_loop)
-    ev = np.linalg.eigvals(A)
-    return bool(np.all(ev.real < 1e-6))
-
+    return _crossing(np.abs(frequency_response(A, B, X.I_a, FREQS)), dc / np.sqrt(2.0), last=True)
 
 
 def phase_45_frequency(axis: Axis, dT0: float = 0.0) -> float:
     """Frequency (Hz) at which the closed current loop's phase first reaches -45 deg: a monotonic
     companion of the -3 dB bandwidth (which is ill-conditioned where the loop is flat near -3 dB)."""
     A, B = linearize(axis, open_loop=True, dT0=dT0)
-    H = frequency_response(A, B, X.I_a, FREQS)
-    ph = np.unwrap(np.angle(H))
-    below = np.nonzero(ph <= -np.pi / 4)[0]
-    if below.size == 0:
-        return float(FREQS[-1])
-    i = below[0]
-    if i == 0:
-        return float(FREQS[0])
-    x0, x1 = np.log(FREQS[i - 1]), np.log(FREQS[i])
-    y0, y1 = ph[i - 1] + np.pi / 4, ph[i] + np.pi / 4
-    return float(np.exp(x0 - y0 * (x1 - x0) / (y1 - y0)))
+    ph = np.unwrap(np.angle(frequency_response(A, B, X.I_a, FREQS)))
+    return _crossing(ph, -np.pi / 4, last=False)
+
+
+def is_stable(axis: Axis, open_loop: bool = False) -> bool:
+    """All small-signal poles in the left half plane (rigid-body and absent states excepted)."""
+    A, _ = linearize(axis, open_loop)
+    return bool(np.all(np.linalg.eigvals(A).real < 1e-6))

@@ -47,8 +47,8 @@ from numba import njit
 
 from .layout import M, N_CHANNELS, N_OUTPUTS, N_STATES, P, X, Y
 
-__all__ = ['eval_rhs', 'run_steps', 'natural_modes', 'initial_modes', 'N_SIG', 'S_TNM', 'S_VFREE',
-           'new_history', 'push_history']
+__all__ = ['eval_rhs', 'run_steps', 'natural_modes', 'initial_modes', 'fill_row', 'N_SIG', 'S_TNM', 'S_VFREE',
+           'S_VCMD', 'new_history', 'push_history']
 
 # signals computed with the derivatives
 (S_VFREE, S_VCMD, S_VIN, S_VMCC, S_DV5F, S_DGP, S_DMG, S_TNM, S_TNC, S_EA, S_E1, S_VTA, S_VTB,
@@ -420,6 +420,16 @@ def _modes_at(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg, out):
 
 
 @njit(cache=True)
+def fill_row(row, x, sg):
+    """One row of :data:`gmrt_truth.layout.OUTPUTS` from the state and its signals."""
+    for j, v in ((Y.theta_c, x[X.theta_c]), (Y.V_tA, sg[S_VTA]), (Y.V_tB, sg[S_VTB]), (Y.I_sense, sg[S_ISENSE]),
+                 (Y.V_cmd, sg[S_VCMD]), (Y.omega_m, x[X.omega_m]), (Y.I_a, x[X.I_a]), (Y.E_a, sg[S_EA]),
+                 (Y.V_d, sg[S_VD]), (Y.V_mcc, sg[S_VMCC]), (Y.tau_fm, sg[S_TFM]), (Y.theta_m, x[X.theta_m]),
+                 (Y.theta_g, x[X.theta_g]), (Y.dT, x[X.dT])):
+        row[j] = v
+
+
+@njit(cache=True)
 def push_history(hist, hm, hh, t, w, v):
     L = hist.shape[1]
     k = (hh[0] + 1) % L
@@ -439,14 +449,8 @@ def run_steps(x, md, t0, h, ud, tw, p, hist, hm, hh, rec_every, out, row0, count
     """
     n = ud.shape[0]
     nx = x.shape[0]
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xs = np.empty(nx)
-    xe = np.empty(nx)
-    xm = np.empty(nx)
-    dx = np.empty(nx)
+    work = np.empty((8, nx))
+    k1, k2, k3, k4, xs, xe, xm, dx = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
     sg = np.empty(N_SIG)
     nm = np.empty(md.shape[0], dtype=np.int64)
     rows = 0
@@ -495,21 +499,7 @@ def run_steps(x, md, t0, h, ud, tw, p, hist, hm, hh, rec_every, out, row0, count
             eval_rhs(t + h, x, u3[2], w3[2], p, md, hist, hm, hh, h, dx, sg)
         push_history(hist, hm, hh, t + h, sg[S_WT], sg[S_VCMD])
         if rec_every > 0 and (k + 1) % rec_every == 0:
-            r = row0 + rows
-            out[r, Y.theta_c] = x[X.theta_c]
-            out[r, Y.V_tA] = sg[S_VTA]
-            out[r, Y.V_tB] = sg[S_VTB]
-            out[r, Y.I_sense] = sg[S_ISENSE]
-            out[r, Y.V_cmd] = sg[S_VCMD]
-            out[r, Y.omega_m] = x[X.omega_m]
-            out[r, Y.I_a] = x[X.I_a]
-            out[r, Y.E_a] = sg[S_EA]
-            out[r, Y.V_d] = sg[S_VD]
-            out[r, Y.V_mcc] = sg[S_VMCC]
-            out[r, Y.tau_fm] = sg[S_TFM]
-            out[r, Y.theta_m] = x[X.theta_m]
-            out[r, Y.theta_g] = x[X.theta_g]
-            out[r, Y.dT] = x[X.dT]
+            fill_row(out[row0 + rows], x, sg)
             rows += 1
     return rows
 

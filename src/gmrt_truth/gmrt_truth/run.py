@@ -20,7 +20,7 @@ import numpy as np
 
 from .axis import Axis
 from .layout import M, N_OUTPUTS, N_STATES, P, X, Y
-from .plant import (ABSENT, N_SIG, eval_rhs, initial_modes, natural_modes, new_history,
+from .plant import (ABSENT, N_SIG, S_VCMD, eval_rhs, fill_row, initial_modes, natural_modes, new_history,
                     run_steps)
 from .servo import Encoder, G2Filter, dac_volts
 
@@ -264,11 +264,10 @@ def simulate(axis: Axis, drive: Drive, h: float = H_STEP, rec_dt: float = REC_DT
     natural_modes(x, p, md, sg, nm)
     md[M.clamp], md[M.limit], md[M.dead_zone] = nm[M.clamp], nm[M.limit], nm[M.dead_zone]
     eval_rhs(0.0, x, ud0, wind_st[0, 0], p, md, hist, hm, hh, h, dx, sg)
-    from .plant import S_VCMD
     hist[1, :] = sg[S_VCMD]
     n_rows = n // rec + 1
     out = np.zeros((n_rows, N_OUTPUTS))
-    out[0] = _row(x, sg)
+    fill_row(out[0], x, sg)
     t_tick = np.arange(n_ticks) * T
     encs = np.zeros(n_ticks)
     dem = np.zeros(n_ticks)
@@ -296,14 +295,3 @@ def simulate(axis: Axis, drive: Drive, h: float = H_STEP, rec_dt: float = REC_DT
     return RunResult(t=t, y=out, t_tick=t_tick, encoder=encs, theta_ref=ref, demand=dem,
                      test_recorded=drive.test, events=int(counters[0]), steps=int(counters[1]),
                      seconds=seconds, cpu_seconds=cpu, x_end=x.copy())
-
-
-def _row(x, sg) -> np.ndarray:
-    from .plant import S_EA, S_ISENSE, S_TFM, S_VCMD, S_VD, S_VMCC, S_VTA, S_VTB
-    r = np.zeros(N_OUTPUTS)
-    r[Y.theta_c] = x[X.theta_c]
-    r[Y.V_tA], r[Y.V_tB], r[Y.I_sense] = sg[S_VTA], sg[S_VTB], sg[S_ISENSE]
-    r[Y.V_cmd], r[Y.omega_m], r[Y.I_a] = sg[S_VCMD], x[X.omega_m], x[X.I_a]
-    r[Y.E_a], r[Y.V_d], r[Y.V_mcc], r[Y.tau_fm] = sg[S_EA], sg[S_VD], sg[S_VMCC], sg[S_TFM]
-    r[Y.theta_m], r[Y.theta_g], r[Y.dT] = x[X.theta_m], x[X.theta_g], x[X.dT]
-    return r

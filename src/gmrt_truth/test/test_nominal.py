@@ -129,3 +129,43 @@ def test_lead_network_is_eq_2_7(axis):
         mine = C * Bw / (s - A) + D
         seed = (R4 + R4 * (R1 + R2) * C4 * s) / ((R1 + R3 + R4) + (R1 * R2 + (R1 + R2) * (R3 + R4)) * C4 * s)
         assert abs(mine - seed) < 1e-6 * abs(seed)
+
+
+def main() -> None:
+    """Print the agreement figures of the README (60 s sweep, 90 s position step, 60 s ramp), and what
+    the project's zero-order hold of the test input costs against a continuous generator."""
+    import time
+    from gmrt_common.params import load_params  # noqa: F401 (the project's loader, as in the tests)
+    from gmrt_position_loop.commands import SIDEREAL_RATE, LogSweep, Ramp, Step, VelocityStep
+    from gmrt_sim.batch import Scenario
+    from pathlib import Path
+    cfg = str(Path(__file__).resolve().parents[3] / 'config' / 'azimuth.yaml')
+    axis = load_axis(cfg)
+    th0 = 0.3
+    runs = [
+        ('velocity step 1 V, 10 s', Scenario(duration=10, test_input=VelocityStep(1.0, 0.5), controller='none'),
+         Drive(10, test=_zoh(VelocityStep(1.0, 0.5)))),
+        ('log sweep 0.5 V 0.2-20 Hz, 60 s', Scenario(duration=60, test_input=LogSweep(0.5, 0.2, 20.0, 56.0, 2.0),
+                                                       controller='none'),
+         Drive(60, test=_zoh(LogSweep(0.5, 0.2, 20.0, 56.0, 2.0)))),
+        ('position step 0.5 deg, 90 s', Scenario(duration=90, reference=Step(math.radians(0.5), 1.0, start=th0),
+                                                 controller='position_loop', theta0=th0),
+         Drive(90, reference=Step(math.radians(0.5), 1.0, start=th0), theta0=th0)),
+        ('sidereal ramp from tracking, 60 s', Scenario(duration=60, reference=Ramp(SIDEREAL_RATE, 0.0, start=th0),
+                                                       controller='position_loop', theta0=th0, initial='tracking'),
+         Drive(60, reference=Ramp(SIDEREAL_RATE, 0.0, start=th0), theta0=th0, initial='tracking',
+               rate=SIDEREAL_RATE)),
+        ('log sweep, the truth\'s continuous generator', Scenario(duration=60, test_input=LogSweep(
+            0.5, 0.2, 20.0, 56.0, 2.0), controller='none'), Drive(60, test=LogSweep(0.5, 0.2, 20.0, 56.0, 2.0))),
+    ]
+    print(f"{'test':46s} {'V_tacho':>9s} {'I_a':>9s} {'V_cmd':>9s}  encoder (counts off, share)   truth CPU s")
+    for name, sc, dr in runs:
+        t0 = time.process_time()
+        d = _compare(cfg, axis, sc, dr)
+        print(f"{name:46s} {100 * d['V_tacho']:8.3f}% {100 * d['I_a']:8.3f}% {100 * d['V_cmd']:8.3f}%  "
+              f"{d['encoder_counts_off']:3.0f} {100 * d['encoder_share_off']:5.1f} %"
+              f"{time.process_time() - t0:22.1f}")
+
+
+if __name__ == '__main__':
+    main()
