@@ -17,6 +17,7 @@ SRC = ROOT / 'src'
 FLOORS = {
     'gmrt_msgs': 0, 'gmrt_common': 0,
     'gmrt_plant': 1,               # mechanics, motor, wind
+    'gmrt_truth': 1,               # the independent truth: its own model; only the ground floor's parameter loader
     'gmrt_velocity_loop': 2,       # card, MCC current loop, amplifier (drives the plant's motor)
     'gmrt_position_loop': 3,       # servo computer, command sources
     'gmrt_sim': 4,                 # assembled analog model, batch simulator, in-process graph runner

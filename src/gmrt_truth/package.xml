@@ -11,6 +11,10 @@
   <exec_depend>gmrt_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <!-- only the tests use the project's simulator (nominal agreement) and the doctor's bag reader -->
+  <test_depend>gmrt_sim</test_depend>
+  <test_depend>gmrt_position_loop</test_depend>
+  <test_depend>gmrt_doctor</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
