@@ -32,7 +32,6 @@ from typing import Callable
 
 import numpy as np
 
-from .axis import Axis
 from .layout import Y
 
 __all__ = ['Form', 'Setup', 'FORMS_BY_KEY', 'FAMILIES', 'FORMS', 'OUT_OF_LIBRARY', 'VELOCITY_TESTS',

@@ -86,7 +86,7 @@ def _tracking_modes(p: np.ndarray, rate: float, transmitted: float) -> np.ndarra
     if md[M.mesh_mg] != ABSENT:
         md[M.mesh_mg] = c
     if md[M.dead_zone] != ABSENT:
-        md[M.dead_zone] = 1
+        md[M.dead_zone] = c
     return md
 
 
@@ -117,7 +117,6 @@ def tracking_state(axis: Axis, rate: float, theta0: float, tau_w: float = 0.0, d
     def state(z):
         # z = [d_mg, d_gp, d_ad, (theta_x: the mount's static twist), circuit unknowns..., V_d]
         x = np.zeros(N_STATES)
-        i = 0
         d_mg, d_gp, d_ad = z[0], z[1], z[2]
         i = 3
         x[X.theta_c] = theta0
@@ -143,9 +142,10 @@ def tracking_state(axis: Axis, rate: float, theta0: float, tau_w: float = 0.0, d
     hist, hm, hh = new_history(p, H_STEP, 0.0, rate * ratio_m, 0.0)
     dx = np.zeros(N_STATES)
     sg = np.zeros(N_SIG)
-    transmitted = 1.0 if rate >= 0 else -1.0
-    if tau_w and rate == 0:
-        transmitted = -tau_w
+    # the torque the drive must deliver to the dish: friction and damping against the motion, less the wind
+    need = (np.sign(rate) * (p[P.Tc_m] * ratio_m + p[P.Tc_c]) + (p[P.B_c] + p[P.B_m] * ratio_m ** 2) * rate
+            - tau_w)
+    transmitted = 1.0 if need >= 0 else -1.0
     md = _tracking_modes(p, rate, transmitted)
 
     def resid(z, md):
