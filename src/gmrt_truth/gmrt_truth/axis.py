@@ -88,8 +88,7 @@ def load_axis(config_path: str) -> Axis:
         ax['Tc_m'] = e.coulomb_friction.T_c
         ax['Ts_m'] = max(e.coulomb_friction.T_s, e.coulomb_friction.T_c)
     # neutral effect settings
-    ax['bl_gp_K'] = ax['K_gp']
-    ax['bl_mg_K'] = ax['K_mg']
+    ax['bl_gp_kr'] = ax['bl_mg_kr'] = 1.0
     ax['soft_knee'] = 1.0
     ax['kt_p'] = 4.0
     ax['J_x'] = ax['J_y'] = 1.0

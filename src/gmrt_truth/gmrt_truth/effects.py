@@ -214,8 +214,8 @@ def _draw_bl(rng, softer=False, damping=False):
 
 def _apply_bl_gp(ax, p, s):
     ax['bl_gp_half'] = 0.5 * p['width_arcsec'] * ARCSEC
-    k = ax['K_gp'] * p.get('contact_stiffness_ratio', 1.0)
-    ax['bl_gp_K'] = k
+    ax['bl_gp_kr'] = p.get('contact_stiffness_ratio', 1.0)
+    k = ax['K_gp'] * ax['bl_gp_kr']
     z = p.get('contact_damping_ratio', 0.0)
     m_eff = ax['J_g'] * ax['N_s'] ** 2          # pinion inertia referred to the bull gear
     ax['bl_gp_C'] = 2.0 * z * math.sqrt(k * m_eff)
@@ -223,8 +223,8 @@ def _apply_bl_gp(ax, p, s):
 
 def _apply_bl_mg(ax, p, s):
     ax['bl_mg_half'] = 0.5 * p['width_arcsec'] * ARCSEC * ax['N_s']   # at the pinion shaft
-    k = ax['K_mg'] * p.get('contact_stiffness_ratio', 1.0)
-    ax['bl_mg_K'] = k
+    ax['bl_mg_kr'] = p.get('contact_stiffness_ratio', 1.0)
+    k = ax['K_mg'] * ax['bl_mg_kr']
     z = p.get('contact_damping_ratio', 0.0)
     m_eff = ax['J_m'] * ax['N'] ** 2              # motor inertia referred to the gearbox output
     ax['bl_mg_C'] = 2.0 * z * math.sqrt(k * m_eff)
@@ -233,11 +233,11 @@ def _apply_bl_mg(ax, p, s):
 def _bl_phys(nominal, ax, prm, run):
     out = {'width': prm['width_arcsec'] * ARCSEC, 'width_arcsec': prm['width_arcsec']}
     if ax['bl_gp_half'] > 0:
-        out['contact_stiffness'] = ax['bl_gp_K']
+        out['contact_stiffness'] = ax['K_gp'] * ax['bl_gp_kr']
         out['contact_damping'] = ax['bl_gp_C']
     else:
         out['width_at_gearbox_output'] = 2 * ax['bl_mg_half']
-        out['contact_stiffness'] = ax['bl_mg_K']
+        out['contact_stiffness'] = ax['K_mg'] * ax['bl_mg_kr']
         out['contact_damping'] = ax['bl_mg_C']
     return out
 
@@ -536,7 +536,7 @@ def _draw_hardening(rng):
 
 
 def _apply_hardening(ax, p, s):
-    ax['bl_gp_K'] = ax['K_gp'] * p['small_signal_ratio']
+    ax['bl_gp_kr'] = p['small_signal_ratio']
     ax['gp_dh'] = p['d_h_urad'] * 1e-6
 
 

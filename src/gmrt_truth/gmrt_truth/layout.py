@@ -51,10 +51,11 @@ PARAMS = (
     'Tc_m', 'Ts_m', 'w_s', 'B_fx', 'fp_a', 'fp_k', 'fp_phi', 'fp_dish',
     # load-bearing friction on the dish (N m at the dish)
     'Tc_c', 'Ts_c',
-    # dead bands: pinion/bull gear (half width rad at the bull gear, contact stiffness, contact damping)
-    'bl_gp_half', 'bl_gp_K', 'bl_gp_C',
-    # gearbox (half width rad at the gearbox output = pinion shaft)
-    'bl_mg_half', 'bl_mg_K', 'bl_mg_C',
+    # dead bands: pinion/bull gear (half width rad at the bull gear, contact stiffness as a ratio to K_gp,
+    # contact damping)
+    'bl_gp_half', 'bl_gp_kr', 'bl_gp_C',
+    # gearbox (half width rad at the gearbox output = pinion shaft; contact stiffness as a ratio to K_mg)
+    'bl_mg_half', 'bl_mg_kr', 'bl_mg_C',
     # pinion / bull-gear mesh hardening with load (Hertzian contact): f = K d (1 + (d / d_h)^2) (d_h 0: linear)
     'gp_dh',
     # amplifier first-order lag (s, 0: none); amplifier dead zone (V, out of library)

@@ -241,7 +241,7 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
     N, Ns = p[P.N], p[P.N_s]
     wg, wc = x[X.omega_g], x[X.omega_c]
     dmg = th_m / N - th_g
-    f_mg = _mesh(md[M.mesh_mg], p[P.bl_mg_K], p[P.bl_mg_C], p[P.bl_mg_half], dmg, wm / N - wg, 0.0)
+    f_mg = _mesh(md[M.mesh_mg], p[P.K_mg] * p[P.bl_mg_kr], p[P.bl_mg_C], p[P.bl_mg_half], dmg, wm / N - wg, 0.0)
     sg[S_DMG] = dmg
     dgp = th_g / Ns - th_c
     ddgp = wg / Ns - wc
@@ -249,7 +249,7 @@ def eval_rhs(t, x, ud, tw, p, md, hist, hm, hh, h, dx, sg):
         ph = th_g + p[P.ecc_phi]
         dgp -= p[P.ecc_a] * math.sin(ph)
         ddgp -= p[P.ecc_a] * math.cos(ph) * wg
-    f_gp = _mesh(md[M.mesh_gp], p[P.bl_gp_K], p[P.bl_gp_C], p[P.bl_gp_half], dgp, ddgp, p[P.gp_dh])
+    f_gp = _mesh(md[M.mesh_gp], p[P.K_gp] * p[P.bl_gp_kr], p[P.bl_gp_C], p[P.bl_gp_half], dgp, ddgp, p[P.gp_dh])
     sg[S_DGP] = dgp
     # ---- motor with friction
     tnm = tau_m - (p[P.B_m] + p[P.B_fx]) * wm - f_mg / N

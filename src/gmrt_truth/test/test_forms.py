@@ -261,3 +261,40 @@ def test_dish_appendage_mode_shows_in_the_dish(axis):
     A1, B1 = linearize(ax, open_loop=False)
     d = 20 * np.log10(np.abs(frequency_response(A1, B1, X.theta_c, f) / frequency_response(A0, B0, X.theta_c, f)))
     assert np.max(np.abs(d)) > 6.0
+
+
+_NOMINAL_RUNS = {}
+
+
+@pytest.mark.parametrize('key', sorted(FORMS_BY_KEY))
+def test_every_form_moves_the_recording(config_dir, key):
+    """Each form, at a drawn magnitude, on a 3 s piece of a test that shows it: the motion (or, for a DAQ-only
+    form, the recording chain) differs from the nominal axis' on the same test by more than the DAQ noise."""
+    import zlib
+    from gmrt_truth.cases import Case, draw_test
+    from gmrt_truth.effects import BIG_CURRENT_TESTS
+    from gmrt_truth.simulate import build
+    cfg = str(config_dir / 'azimuth.yaml')
+    f = FORMS_BY_KEY[key]
+    kind = f.tests[0]
+    big = set(f.tests) <= set(BIG_CURRENT_TESTS)
+    test = draw_test(np.random.default_rng(1), kind, big_current=big)
+    test['duration'] = 3.0
+    params = f.draw(np.random.default_rng(zlib.crc32(key.encode())))
+    case = Case('single', [{'family': f.family, 'form': f.name, 'params': params, 'description': ''}], test, {}, 0)
+    _, ax, setup, _, drive, _, _ = build(case, cfg)
+    if setup.daq_gain or setup.daq_offset:       # a DAQ-only form: the motion is the nominal one by construction
+        assert set(setup.daq_gain) | set(setup.daq_offset) <= {'V_tacho', 'I_a'}
+        return
+    r = simulate(ax, drive)
+    if (kind, big) not in _NOMINAL_RUNS:
+        _, ax0, _, _, drive0, _, _ = build(Case('none', [], test, {}, 0), cfg)
+        _NOMINAL_RUNS[(kind, big)] = simulate(ax0, drive0)
+    base = _NOMINAL_RUNS[(kind, big)]
+    moved = {                                     # largest difference in units of the nominal DAQ noise
+        'tacho': np.max(np.abs(r.y[:, Y.V_tA] - base.y[:, Y.V_tA])) / 0.005,
+        'current': np.max(np.abs(r.y[:, Y.I_sense] - base.y[:, Y.I_sense])) / 0.3,
+        'cmd A': np.max(np.abs(r.y[:, Y.V_cmd] - base.y[:, Y.V_cmd])) / 0.003,
+        'encoder': np.max(np.abs(r.encoder - base.encoder)) / (2 * math.pi / (1 << 17)),
+    }
+    assert max(moved.values()) > 1.0, moved
