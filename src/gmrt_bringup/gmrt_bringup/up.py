@@ -180,6 +180,28 @@ def _child_setup(niceness: int = 0) -> None:
         pass
 
 
+def exit_reason(code: int | None) -> str:
+    """What a node's exit status says, in words (the status itself in brackets)."""
+    if code is None:
+        return 'still running'
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f'signal {-code}'
+        why = {signal.SIGKILL: 'killed from outside gmrt up (kill -9), or by the kernel when memory ran out '
+                               '(see `dmesg`)',
+               signal.SIGTERM: 'terminated from outside gmrt up',
+               signal.SIGINT: 'interrupted from outside gmrt up',
+               signal.SIGSEGV: 'crashed (segmentation fault)',
+               signal.SIGABRT: 'aborted (a failed assertion in a C library)'}.get(-code, 'killed by a signal')
+        return f'{why} [{name}, exit status {code}]'
+    return {0: 'exited by itself before the end of the run [exit status 0]',
+            1: 'failed with an error [exit status 1]',
+            2: 'refused its configuration [exit status 2]',
+            130: 'interrupted while starting [exit status 130]'}.get(code, f'exited with status {code}')
+
+
 class GraphLaunch:
     """Start, watch, record and stop one scenario's processes."""
 
@@ -233,6 +255,12 @@ class GraphLaunch:
         except OSError:
             return ''
         return '\n'.join('    ' + ln for ln in lines[-n:])
+
+    def log_lines(self, name: str) -> str:
+        """The end of a node's log, or where its (empty) log is."""
+        text = self.tail(name)
+        path = self.run_dir / f'{name}.log'
+        return f'; the end of its log ({path}):\n{text}' if text.strip() else f'; its log {path} is empty'
 
     def stop_processes(self, grace: float = 6.0) -> dict[str, int]:
         for p in self.procs.values():
@@ -444,7 +472,7 @@ class GraphLaunch:
             dead = self.dead()
             if dead:
                 for n, code in dead:
-                    self.log(f'node {n} exited with code {code} during start-up:\n{self.tail(n)}')
+                    self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
                 self.stop_reason = f'node {dead[0][0]} died during start-up'
                 return False
             have = {n for n, _ in node.get_node_names_and_namespaces()}
@@ -492,7 +520,7 @@ class GraphLaunch:
             dead = self.dead()
             if dead:
                 for n, code in dead:
-                    self.log(f'node {n} died (exit code {code}):\n{self.tail(n)}')
+                    self.log(f'node {n} died: {exit_reason(code)}{self.log_lines(n)}')
                 self.stop_reason = f'node {dead[0][0]} died'
                 return 1
             if self.sim_ns >= end_ns:
@@ -517,6 +545,8 @@ def main(argv: list[str] | None = None) -> int:
                     '1 = real time; 0: as fast as the graph goes; the data are the same)')
     ap.add_argument('--fast', dest='pace', action='store_const', const=0.0, help='the same as --pace 0')
     ap.add_argument('--exchange-rate', type=float, metavar='HZ', help='override graph.exchange_rate')
+    ap.add_argument('--controller', metavar='NAME', help="override the scenario's controller (position_loop, lqg, "
+                    "none, or a name in graph.controllers)")
     ap.add_argument('--run-dir', help='where the node params files and logs go (default: a temp dir)')
     ap.add_argument('--verbose', '-v', action='store_true')
     args = ap.parse_args(argv)
@@ -525,16 +555,32 @@ def main(argv: list[str] | None = None) -> int:
         sc = load_scenario(args.scenario)
         if args.realtime:
             sc = sc.with_graph(mode='realtime')
-        if args.exchange_rate:
-            sc = sc.with_graph(exchange_rate=args.exchange_rate)
+        if args.exchange_rate is not None:
+            if not 1.0 <= args.exchange_rate <= 1e5:
+                raise ScenarioError(f'--exchange-rate must be in [1, 1e5] Hz, got {args.exchange_rate:g}')
+            sc = sc.with_graph(exchange_rate=float(args.exchange_rate))
         if args.pace is not None:
             if not (math.isfinite(args.pace) and args.pace >= 0):
                 raise ScenarioError(f'--pace must be a finite number >= 0, got {args.pace:g}')
             sc = sc.with_graph(pace=float(args.pace))
+        if args.controller is not None:
+            allowed = tuple(sc.graph.controllers) + ('none',)
+            if args.controller not in allowed:
+                raise ScenarioError(f"--controller must be one of {', '.join(allowed)} (graph.controllers of "
+                                    f"{args.scenario}, or none), got {args.controller!r}")
+            if args.controller != 'none' and args.controller in ('position_loop', 'lqg') \
+                    and not sc.has(args.controller):
+                raise ScenarioError(f"--controller {args.controller}: {args.scenario} runs no {args.controller} node "
+                                    f"(graph.nodes: {', '.join(sc.graph.nodes)})")
+            sc = sc.with_(controller=args.controller)
         if args.duration is not None:
-            if not args.duration > 0:
-                raise ScenarioError('--duration must be positive')
+            from gmrt_sim.graph_scenario import MAX_DURATION
+            if not 0 < args.duration <= MAX_DURATION:
+                raise ScenarioError(f'--duration must be in (0, {MAX_DURATION:g}] s of sim time, got {args.duration:g}')
             sc = sc.with_(duration=float(args.duration))
+        if sc.duration_problem():
+            raise ScenarioError(f'--duration: {sc.duration_problem()}' if args.duration is not None
+                                else sc.duration_problem())
     except ScenarioError as exc:
         print(f'gmrt up: {exc}', file=sys.stderr)
         return 2
