@@ -103,8 +103,11 @@ def run_case(case: Case, config_path: str):
 def simulate_case(case: Case, config_path: str, bag_path: str) -> dict:
     """Simulate `case` on the axis of `config_path`, write the bag to `bag_path` (atomically),
     and return the truth: {'effects': [{family, form, description, physical, params}],
-    'out_of_library': [...], 'test', 'daq', 'seconds', ...} (see the package docstring)."""
+    'out_of_library': [...], 'test', 'daq', 'seconds', ...} (see the package docstring).
+    `case` may also be the dict of a Case (``json.loads(case.to_json())``)."""
     t0 = time.perf_counter()
+    if isinstance(case, dict):          # a case read back from JSON
+        case = Case(**case)
     if Path(bag_path).exists():
         raise FileExistsError(f'{bag_path} exists already; give a new bag path')
     truth, rec, _ = run_case(case, config_path)
