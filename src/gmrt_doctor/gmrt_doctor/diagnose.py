@@ -161,6 +161,13 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     split = Split(rec)
     obj = Objective(rec, sigma, split, lines)
     edges = obj.set_edges(nominal)
+    convention = _sample_convention(rp, p, obj, nominal)
+    if any(v == 'averaged' for v in convention.values()):
+        nominal = rp.run(p)
+        lines = mains_lines(rec, nominal)
+        sigma = noise_floors(rec, nominal, lines)
+        obj = Objective(rec, sigma, split, lines)
+        edges = obj.set_edges(nominal)
     if rec.loop == 'position':
         rp.fit_theta0(p, lambda pred: obj.cost(pred, 'train'))
         nominal = rp.run(p)
@@ -168,7 +175,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         sigma = noise_floors(rec, nominal, lines)
         obj = Objective(rec, sigma, split, lines)
         edges = obj.set_edges(nominal)
-    nuisance = {'noise_floor': sigma, 'edge_samples': edges,
+    nuisance = {'noise_floor': sigma, 'edge_samples': edges, 'sample_convention': dict(rp.convention),
                 'mains': {n: {'f_hz': m.f, 'harmonics': list(m.harmonics)} for n, m in lines.items()}}
     if rec.loop == 'position':
         nuisance['theta0_rad'] = rp.theta0
@@ -248,6 +255,20 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
                      seconds=time.monotonic() - t0, n_sims=cache.runs + _REMOTE_SIMS.pop('n', 0),
                      effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
+
+
+def _sample_convention(rp: Replayer, p: AxisParams, obj: Objective, nominal: Prediction) -> dict:
+    """Per analog channel, whether the DAQ read it at its instant or averaged over its sample period:
+    the one that replays the nominal model better on the training blocks (by at least 2 %)."""
+    if not rp.rec.analog:
+        return {}
+    inst = obj.signal_costs(nominal, 'train')
+    rp.set_convention({n: 'averaged' for n in rp.rec.analog})
+    avg = obj.signal_costs(rp.run(p), 'train')
+    choice = {n: 'averaged' if avg.get(n, math.inf) < 0.98 * inst.get(n, math.inf) else 'instantaneous'
+              for n in rp.rec.analog}
+    rp.set_convention(choice)
+    return choice
 
 
 def _cand(cands: list[Candidate], h: Hypothesis) -> Candidate:

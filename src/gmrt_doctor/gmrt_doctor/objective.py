@@ -68,8 +68,10 @@ class Split:
 class Objective:
     """Noise-weighted residuals of predictions against one recording."""
 
-    #: largest channel skew searched, in sample periods of the channel
-    MAX_SKEW = 1.0
+    #: channel skew searched: +-MAX_SKEW sample periods of the channel, at least MIN_SKEW_S, at most MAX_SKEW_S
+    MAX_SKEW = 1.5
+    MIN_SKEW_S = 0.004
+    MAX_SKEW_S = 0.008
 
     def __init__(self, rec: Recording, sigma: dict[str, float], split: Split, lines: dict | None = None):
         self.rec = rec
@@ -141,30 +143,33 @@ class Objective:
         return out
 
     def align(self, name: str, yh: np.ndarray) -> tuple[np.ndarray, float]:
-        """The prediction of one analog channel shifted by the skew (s, within MAX_SKEW samples) that
-        fits the recording best on the training blocks: (shifted prediction, skew)."""
+        """The prediction of one analog channel shifted by the skew (s) that fits the recording best on
+        the training blocks: (shifted prediction, skew). The skew is searched over +-MAX_SKEW sample
+        periods (at least +-MIN_SKEW_S): a multiplexed DAQ reads its channels up to a period apart,
+        and the generator's own channel may be read a little early or late on top."""
         t = self.t[name]
         if not self.skew_on or t.size < 8:
             return yh, 0.0
         dt = float(t[1] - t[0])
-        dmax = self.MAX_SKEW * dt
+        dmax = min(max(self.MAX_SKEW * dt, self.MIN_SKEW_S), self.MAX_SKEW_S)
         m = self.mask[name]['train']
         w2 = self.w[name][m] ** 2
         y = self.y[name][m]
-        d = 0.0
-        cur = yh
-        for _ in range(2):
-            g = np.gradient(cur, dt)[m]
-            den = float(np.sum(w2 * g * g))
-            if den <= 0.0:
-                break
-            step = float(np.sum(w2 * (y - cur[m]) * g)) / den
-            d_new = min(max(d + step, -dmax), dmax)
-            if abs(d_new - d) < 1e-3 * dt:
-                break
-            d = d_new
-            cur = np.interp(t + d, t, yh)
-        return cur, d
+        tm = t[m]
+
+        def cost(d):
+            return float(np.sum(w2 * (y - np.interp(tm + d, t, yh)) ** 2))
+
+        ds = np.linspace(-dmax, dmax, 17)
+        cs = np.array([cost(d) for d in ds])
+        k = int(np.argmin(cs))
+        d = float(ds[k])
+        if 0 < k < ds.size - 1:                       # parabola through the best and its neighbours
+            c0, c1, c2 = cs[k - 1], cs[k], cs[k + 1]
+            den = c0 - 2.0 * c1 + c2
+            if den > 0:
+                d = float(np.clip(ds[k] + 0.5 * (ds[1] - ds[0]) * (c0 - c2) / den, ds[k - 1], ds[k + 1]))
+        return np.interp(t + d, t, yh), d
 
     # --------------------------------------------------------- residuals
     def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:

@@ -331,16 +331,11 @@ class Replayer:
         if rec.t_tick is not None:
             ends.append(rec.t_tick[-1] + T)
         self.duration = math.ceil(max(ends) / T - 1e-6) * T
-        # record at the DAQ rate when every analog time base is on it and it fits the
-        # simulator's grid; else at h (and interpolate)
+        # the model is recorded at every step h: a DAQ sample is read off it at its own instant, or
+        # as the mean over its sample period when the DAQ averages (`convention`, a nuisance the
+        # pipeline chooses per channel on the nominal model)
         self.record_every = h
-        if rec.t is not None:
-            dts = {round(float(np.median(np.diff(rec.times(n)))), 12) for n in rec.analog}
-            dt = rec.dt if not dts else min(dts)
-            n, m = dt / h, T / dt
-            if (abs(n - round(n)) < 1e-6 and abs(m - round(m)) < 1e-6 and round(n) >= 1
-                    and all(abs(d / dt - round(d / dt)) < 1e-6 for d in dts)):
-                self.record_every = round(n) * h
+        self.convention = {n: 'instantaneous' for n in rec.analog}
         self.test_input = self._test_input()
         # the simulator holds its input over each step of h: sampled at the step's middle, the held
         # input is centred on the continuous one (sampled at its start, the response lags h / 2)
@@ -511,16 +506,12 @@ class Replayer:
         rec = self.rec
         analog, aux = {}, {}
         if rec.t is not None:
-            cache: dict = {}
             for name in ANALOG:
                 if name in rec.analog:
-                    tt = rec.times(name)
-                    key = id(tt)
-                    if key not in cache:
-                        cache[key] = self._index(res.t, tt)
-                    analog[name] = self._at(res.t, res.signal(name), tt, cache[key])
-            if 'V_cmd' in analog and self.test_input is not None:
-                analog['V_cmd'] = analog['V_cmd'] + self._feedthrough(sim, res, rec.times('V_cmd'), sc)
+                    y = res.signal(name)
+                    if name == 'V_cmd' and self.test_input is not None:
+                        y = y + self._feedthrough(sim, res, res.t, sc)
+                    analog[name] = self.sample(name, res.t, y)
             idx = self._index(res.t, rec.t)
             for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
                 aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
@@ -542,6 +533,25 @@ class Replayer:
             enc = np.where(on_tick, res.encoder[j], enc)
             dem = res.demand[j]
         return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
+
+    def set_convention(self, convention: dict) -> None:
+        """How the DAQ read each channel ('instantaneous' or 'averaged' over its sample period)."""
+        self.convention.update(convention)
+        self._runs.clear()
+
+    def sample(self, name: str, t_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The model's signal `y` (at the simulator's rows `t_sim`) as the DAQ reads channel `name`."""
+        tt = self.rec.times(name)
+        if self.convention.get(name) == 'averaged' and tt.size > 1:
+            dt = float(np.median(np.diff(tt)))
+            n = max(int(round(dt / (t_sim[1] - t_sim[0]))), 1)
+            if n > 1:
+                c = np.concatenate([[0.0], np.cumsum(y)])
+                avg = np.empty_like(y)
+                avg[n - 1:] = (c[n:] - c[:-n]) / n
+                avg[:n - 1] = c[1:n] / np.arange(1, n)
+                y = avg
+        return np.interp(tt, t_sim, y)
 
     def _feedthrough(self, sim, res, t: np.ndarray, sc) -> np.ndarray:
         """cmd A has a direct path from the demand (the card's proportional gain): the simulator's output
