@@ -24,6 +24,8 @@ COMMANDS = {
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
     'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
     'doctor-bench': ('gmrt_doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
+    'study wind': ('gmrt_study.cli:main', 'pointing error in wind: classical vs LQG vs LQG + integral, over a fleet'),
+    'bench sweep': ('gmrt_study.bench:main', 'sweep engine: runs per minute serial vs Dask LocalCluster, overhead'),
 }
 
 

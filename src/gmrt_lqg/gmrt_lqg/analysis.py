@@ -16,10 +16,10 @@ import numpy as np
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_lqg.discrete import DiscreteDesign, discrete_design, zoh
-from gmrt_lqg.metrics import Margins, bandwidth, margins
+from gmrt_lqg.metrics import Margins, bandwidth, frequency_grid, margins
 
 __all__ = ['Plant', 'design_plant', 'analog_plant', 'controller_matrices', 'SampledLoop', 'sampled_loop',
-           'rate_study', 'RATES']
+           'rate_study', 'RATES', 'closed_loop_matrices', 'ClassicalLoop', 'classical_loop']
 
 #: candidate controller rates (Hz) for the rate study
 RATES = (5.0, 10.0, 20.0, 25.0, 50.0, 100.0)
@@ -119,7 +119,9 @@ def closed_loop_matrices(d: DiscreteDesign, plant: Plant):
     return Acl, Bv, Bw, Ccl, Dv
 
 
-def sampled_loop(d: DiscreteDesign, plant: Plant) -> SampledLoop:
+def sampled_loop(d: DiscreteDesign, plant: Plant, n_freq: int | None = None) -> SampledLoop:
+    """Poles, margins and bandwidth of the sampled loop (`n_freq`: frequency points of the margin
+    and bandwidth searches; default 6000 and 4000)."""
     Acl, Bv, _, Ccl, Dv = closed_loop_matrices(d, plant)
     ev = np.linalg.eigvals(Acl)
     # loop at the plant input: L = -K(z) P(z)
@@ -130,9 +132,10 @@ def sampled_loop(d: DiscreteDesign, plant: Plant) -> SampledLoop:
     AL = np.block([[Phi, np.zeros((npl, nk))], [Bky @ plant.C, Ak]])
     BL = np.vstack([Gu, np.zeros((nk, 1))])
     CL = -np.hstack([Dky @ plant.C, Ck])
-    mg = margins(AL, BL, CL, np.zeros((1, 1)), dt=d.T)
+    f = None if n_freq is None else frequency_grid(d.T, 1e-4, 2e3, n_freq)
+    mg = margins(AL, BL, CL, np.zeros((1, 1)), dt=d.T, f_hz=f)
     # theta_ref -> theta_c with omega_ref = 0 (a position step seen by the controller)
-    bw = bandwidth(Acl, Bv[:, :1], Ccl[1:2], Dv[1:2, :1] * 0, dt=d.T)
+    bw = bandwidth(Acl, Bv[:, :1], Ccl[1:2], Dv[1:2, :1] * 0, dt=d.T, n=n_freq or 4000)
     return SampledLoop(plant.name, 1.0 / d.T, ev, float(np.max(np.abs(ev))), mg, bw)
 
 
@@ -144,3 +147,58 @@ def rate_study(p: AxisParams, rates=RATES, integral: bool | None = None) -> list
         d = discrete_design(p, r, integral)
         out.append((sampled_loop(d, design_plant(d)), sampled_loop(d, ana)))
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class ClassicalLoop:
+    """The servo computer's sampled position loop (G2 on the x1024 error, DAC counts -> V) around a
+    ZOH plant at position_loop.T.
+
+    Closed loop: state [x_plant, x_G2]; inputs theta_ref (rad) and tau_w (N m, held over T);
+    ``C`` rows theta_c (rad) and u (V). Open loop ``L`` (AL, BL, CL): broken at the plant input
+    (the DAC output), for the margins.
+    """
+
+    T: float
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    AL: np.ndarray
+    BL: np.ndarray
+    CL: np.ndarray
+
+    def margins(self, n_freq: int = 6000) -> Margins:
+        return margins(self.AL, self.BL, self.CL, np.zeros((1, 1)), dt=self.T,
+                       f_hz=frequency_grid(self.T, 1e-4, 2e3, n_freq))
+
+    def bandwidth_hz(self, n_freq: int = 4000) -> float:
+        """-3 dB bandwidth (Hz) of theta_ref -> theta_c."""
+        return bandwidth(self.A, self.B[:, :1], self.C[:1], np.zeros((1, 1)), dt=self.T, n=n_freq)
+
+
+def classical_loop(p: AxisParams, plant: Plant) -> ClassicalLoop:
+    """The classical loop of parameter set `p` around `plant` (linear: no DAC or encoder steps)."""
+    import scipy.signal
+    from gmrt_position_loop.compensator import g2_coefficients
+    pl = p.position_loop
+    co = g2_coefficients(pl)
+    Ag, Bg, Cg, Dg = scipy.signal.tf2ss(co.b, co.a)
+    q = p.effects.quantization
+    volts_per_code = pl.dac_range / (1 << (q.dac_bits - 1))
+    k = np.degrees(1.0) * pl.error_scale * volts_per_code       # V (per code) per rad of error
+    Phi, G = zoh(plant.A, plant.B, pl.T)
+    Gu, Gw = G[:, :1], G[:, 1:2]
+    ct_ = plant.C[1:2]                                            # theta_c row
+    ng = Ag.shape[0]
+    # u = k (Cg xg + Dg e), e = r - theta_c; xg+ = Ag xg + Bg e
+    A = np.block([[Phi - Gu @ (k * Dg) @ ct_, Gu @ (k * Cg)], [-Bg @ ct_, Ag]])
+    B = np.block([[Gu * (k * Dg[0, 0]), Gw], [Bg, np.zeros((ng, 1))]])
+    C = np.vstack([np.hstack([ct_, np.zeros((1, ng))]), np.hstack([-k * Dg[0, 0] * ct_, k * Cg])])
+    D = np.array([[0.0, 0.0], [k * Dg[0, 0], 0.0]])
+    # open loop at the DAC output: u_in -> plant -> theta_c -> k G2 -> (fed back negatively)
+    npl = Phi.shape[0]
+    AL = np.block([[Phi, np.zeros((npl, ng))], [Bg @ ct_, Ag]])
+    BL = np.vstack([Gu, np.zeros((ng, 1))])
+    CL = np.hstack([k * Dg[0, 0] * ct_, k * Cg])
+    return ClassicalLoop(pl.T, A, B, C, D, AL, BL, CL)

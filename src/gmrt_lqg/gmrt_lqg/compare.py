@@ -25,11 +25,10 @@ import math
 import sys
 
 import numpy as np
-import scipy.signal
 
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import load_params, replace
-from gmrt_lqg.analysis import Plant, analog_plant, sampled_loop
+from gmrt_lqg.analysis import Plant, analog_plant, classical_loop, sampled_loop
 from gmrt_lqg.controller import LqgController
 from gmrt_lqg.discrete import discrete_design, zoh
 from gmrt_lqg.metrics import bandwidth, step_metrics
@@ -79,22 +78,7 @@ def _fmt(v: float) -> str:
 
 def classical_bandwidth(p: AxisParams, plant: Plant) -> float:
     """-3 dB bandwidth (Hz) of the classical sampled loop: G2 on the scaled error, DAC counts -> V."""
-    from gmrt_position_loop.compensator import g2_coefficients
-    pl = p.position_loop
-    co = g2_coefficients(pl)
-    Ag, Bg, Cg, Dg = scipy.signal.tf2ss(co.b, co.a)
-    q = p.effects.quantization
-    volts_per_code = pl.dac_range / (1 << (q.dac_bits - 1))
-    k = math.degrees(1.0) * pl.error_scale * volts_per_code      # V (per code) per rad of error
-    Phi, G = zoh(plant.A, plant.B, pl.T)
-    Gu = G[:, :1]
-    ct_ = plant.C[1:2]                                            # theta_c row
-    n, ng = Phi.shape[0], Ag.shape[0]
-    # u = k (Cg xg + Dg e), e = r - theta_c; xg+ = Ag xg + Bg e
-    A = np.block([[Phi - Gu @ (k * Dg) @ ct_, Gu @ (k * Cg)], [-Bg @ ct_, Ag]])
-    B = np.vstack([Gu * (k * Dg[0, 0]), Bg])
-    C = np.hstack([ct_, np.zeros((1, ng))])
-    return bandwidth(A, B, C, np.zeros((1, 1)), dt=pl.T)
+    return classical_loop(p, plant).bandwidth_hz()
 
 
 def _controllers(p: AxisParams):

@@ -96,9 +96,9 @@ def margins(A, B, C, D, dt: float | None = None, f_hz: np.ndarray | None = None)
     return Margins(float(gm), float(gl), float(wgc), float(pm), float(wpc), vm, float(dm))
 
 
-def bandwidth(A, B, C, D, dt: float | None = None) -> float:
-    """-3 dB frequency (Hz) of a SISO closed loop, relative to its low-frequency gain."""
-    f = frequency_grid(dt, 1e-4, 1e3, 4000)
+def bandwidth(A, B, C, D, dt: float | None = None, n: int = 4000) -> float:
+    """-3 dB frequency (Hz) of a SISO closed loop, relative to its low-frequency gain (`n` log-spaced points)."""
+    f = frequency_grid(dt, 1e-4, 1e3, n)
     H = np.abs(freqresp(A, B, C, D, f, dt)[:, 0, 0])
     ref = H[0]
     below = np.flatnonzero(H < ref / np.sqrt(2))

@@ -1,0 +1,30 @@
+"""The engine options every sweep command shares: --engine, --scheduler, --workers."""
+from __future__ import annotations
+
+import argparse
+
+__all__ = ['add_engine_arguments', 'engine_from_args']
+
+
+def add_engine_arguments(ap: argparse.ArgumentParser) -> None:
+    g = ap.add_argument_group('engine')
+    g.add_argument('--engine', choices=('dask', 'serial'), default='dask',
+                   help='dask: Dask distributed (an embedded LocalCluster unless --scheduler); '
+                        'serial: every run in this process (debugging)')
+    g.add_argument('--scheduler', metavar='ADDRESS', default=None,
+                   help='run on the existing Dask cluster at ADDRESS (e.g. tcp://host:8786); its workers need '
+                        'the project installed')
+    g.add_argument('--workers', type=int, default=None,
+                   help='worker processes of the embedded LocalCluster (default: one per core)')
+    g.add_argument('--connect-timeout', type=float, default=10.0, metavar='S',
+                   help='seconds to wait for --scheduler to answer (default 10)')
+
+
+def engine_from_args(args: argparse.Namespace):
+    from gmrt_sweep.cases import SweepError
+    from gmrt_sweep.engine import Engine
+    if args.workers is not None and args.workers < 1:
+        raise SweepError(f'--workers must be >= 1, got {args.workers}')
+    if not args.connect_timeout > 0:
+        raise SweepError(f'--connect-timeout must be > 0 s, got {args.connect_timeout}')
+    return Engine(args.engine, args.workers, args.scheduler, args.connect_timeout)
