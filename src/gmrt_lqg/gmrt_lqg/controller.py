@@ -23,7 +23,7 @@ else through the decaying offset d).
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

@@ -63,8 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--antennas', default='30', metavar='N|DIR',
                     help='fleet: N antennas drawn from the stated spreads, or a folder of params files, one per '
                          'antenna (default 30; 0: nominal only)')
-    ap.add_argument('--fleet-seeds', type=int, default=5,
-                    help='gust seeds per fleet antenna: the first K of the nominal\'s (default 5)')
+    ap.add_argument('--fleet-seeds', type=int, default=3,
+                    help='gust seeds per fleet antenna: the first K of the nominal\'s (default 3)')
     ap.add_argument('--controllers', default='classical,LQG,LQG + integral',
                     help='comma-separated subset of: classical, LQG, LQG + integral')
     g = ap.add_argument_group('wind')
@@ -78,13 +78,20 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument('--torque-coefficient', type=float, default=None,
                    help='k in tau = k (V+v)|V+v|, N m/(m/s)^2 (default 4938 from the GMRT record: 49 kN m at 3.15 m/s)')
     r = ap.add_argument_group('runs')
-    r.add_argument('--duration', type=float, default=180.0, help='simulated seconds per run (default 180)')
+    r.add_argument('--duration', type=float, default=300.0, help='simulated seconds per run (default 300)')
     r.add_argument('--warmup', type=float, default=30.0, help='first seconds of each run dropped (default 30)')
     r.add_argument('--step', type=float, default=0.005, help='simulator step h, s (default 0.005; 0.0005 = the '
                    'project default, 10x slower)')
     r.add_argument('--design', choices=('nominal', 'antenna'), default='nominal',
                    help='LQG designed once on the nominal antenna (default) or per antenna')
     r.add_argument('--seed', type=int, default=0, help='root seed (default 0)')
+    f = ap.add_argument_group('frequency view')
+    f.add_argument('--spectrum-duration', type=float, default=1830.0,
+                   help='seconds of the gust run whose error spectrum is shown (default 1830)')
+    f.add_argument('--tf-period', type=float, default=400.0,
+                   help='multisine period, s: its lowest line is 1/period (default 400)')
+    f.add_argument('--tf-settle', type=float, default=400.0, help='seconds before the multisine is analysed (default 400)')
+    f.add_argument('--tf-periods', type=int, default=3, help='periods analysed (default 3)')
     r.add_argument('--json', action='store_true', help='print summary.json to stdout')
     r.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     add_engine_arguments(ap)
@@ -121,6 +128,14 @@ def settings_from_args(a: argparse.Namespace):
         _positive('--turbulence', a.turbulence, zero=True)
     if a.torque_coefficient is not None:
         _positive('--torque-coefficient', a.torque_coefficient, zero=True)
+    for name, v in (('--spectrum-duration', a.spectrum_duration), ('--tf-period', a.tf_period),
+                    ('--tf-settle', a.tf_settle)):
+        _positive(name, v)
+    _positive('--tf-periods', a.tf_periods, integer=True)
+    if a.tf_period < 20 or abs(a.tf_period * 10 - round(a.tf_period * 10)) > 1e-6:
+        raise ValueError(f'--tf-period {a.tf_period:g} s: give at least 20 s, a whole multiple of 0.1 s')
+    if a.spectrum_duration <= a.warmup + 60:
+        raise ValueError(f'--spectrum-duration ({a.spectrum_duration:g} s) must exceed --warmup by 60 s at least')
     if a.seed < 0:
         raise ValueError(f'--seed must be >= 0, got {a.seed}')
     n_steps = 0.05 / a.step
@@ -149,7 +164,8 @@ def settings_from_args(a: argparse.Namespace):
     return Settings(config=config, speeds=speeds, seeds=int(a.seeds), fleet=fleet, fleet_source=source,
                     fleet_seeds=int(a.fleet_seeds), models=models, duration_s=float(a.duration),
                     warmup_s=float(a.warmup), h_s=float(a.step), design=a.design, seed=int(a.seed),
-                    controllers=ctrls)
+                    controllers=ctrls, spectrum_duration_s=float(a.spectrum_duration), tf_period_s=float(a.tf_period),
+                    tf_settle_s=float(a.tf_settle), tf_periods=int(a.tf_periods))
 
 
 def _load() -> list[float]:

@@ -54,6 +54,7 @@ def population(c: dict, sel: np.ndarray) -> dict:
             'peak_arcsec': float(c['peak_arcsec'][sel].max()), 'mean_arcsec': float(c['mean_arcsec'][sel].mean()),
             'rms_se_arcsec': se, 'rms_band_arcsec': [float(np.percentile(rms_runs, 10)), float(np.percentile(rms_runs, 90))],
             'rms_min_max_arcsec': [float(rms_runs.min()), float(rms_runs.max())],
+            'median_run_rms_arcsec': float(np.median(rms_runs)),
             'median_run_peak_arcsec': float(np.median(c['peak_arcsec'][sel])),
             'rms_encoder_arcsec': pooled_rms(c['rms_encoder_arcsec'][sel] ** 2),
             'current_limited_fraction': float(c['current_limited_fraction'][sel].mean()),

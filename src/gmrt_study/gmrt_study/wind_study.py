@@ -57,7 +57,7 @@ class Settings:
     fleet_source: str
     fleet_seeds: int
     models: tuple[GustModel, ...]            # main first
-    duration_s: float = 180.0
+    duration_s: float = 300.0
     warmup_s: float = 30.0
     h_s: float = 0.005
     wind_dt_s: float = 0.05

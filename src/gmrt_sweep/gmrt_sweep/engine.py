@@ -67,7 +67,8 @@ class Engine:
 class SweepResult:
     """What a sweep did: the table of every case, and how the time went.
 
-    wall_s: seconds from start (engine start-up included) to the last row saved;
+    wall_s: seconds from start (engine start-up included) to the last row saved (stopping the
+    engine afterwards is `teardown_s`);
     run_s: seconds inside the run function, summed over the cases run now;
     overhead_fraction: 1 - run_s / (workers x wall_s), the share of the workers' time not
     spent inside runs (start-up, imports, scheduling, transfers, the idle tail).
@@ -81,6 +82,8 @@ class SweepResult:
     run_s: float
     engine: str
     address: str
+    startup_s: float = 0.0
+    teardown_s: float = 0.0
 
     @property
     def overhead_fraction(self) -> float:
@@ -136,6 +139,7 @@ def run_sweep(sweep: Sweep, folder: str | os.PathLike, engine=Engine(), progress
                                          f'{len(sweep.cases)} runs saved in {store.folder})')
                     bar.update(resumed + ran, _note(resumed + ran, len(sweep.cases), ex))
                 store.flush()
+                t_done = time.perf_counter()
     except KeyboardInterrupt:
         ex.cancel()
         store.flush()
@@ -144,9 +148,10 @@ def run_sweep(sweep: Sweep, folder: str | os.PathLike, engine=Engine(), progress
     except SweepError:
         store.flush()
         raise
-    wall = time.perf_counter() - t0
+    teardown = time.perf_counter() - t_done
     table = store.finalize()
-    return SweepResult(table, ran, resumed, workers, wall, run_s, ex.kind, getattr(ex, 'address', ''))
+    return SweepResult(table, ran, resumed, workers, t_done - t0, run_s, ex.kind, getattr(ex, 'address', ''),
+                       getattr(ex, 'startup_s', 0.0), teardown)
 
 
 def _note(done: int, total: int, ex) -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import time
 import uuid
 from typing import Iterable, Iterator
 
@@ -35,6 +36,7 @@ class SerialExecutor:
     def __init__(self):
         self.workers = 1
         self.address = 'in-process'
+        self.startup_s = 0.0
 
     def __enter__(self) -> 'SerialExecutor':
         return self
@@ -68,10 +70,12 @@ class DaskExecutor:
         self.client = None
         self.workers = 0
         self.address = ''
+        self.startup_s = 0.0
         self._futures: list = []
         self._stack = contextlib.ExitStack()
 
     def __enter__(self) -> 'DaskExecutor':
+        t0 = time.perf_counter()
         for name in ('distributed', 'tornado', 'asyncio'):
             self._stack.enter_context(_quiet(name))
         try:
@@ -105,6 +109,7 @@ class DaskExecutor:
                                  f'(`dask worker {self.address}`)') from None
             info = self.client.scheduler_info()
             self.workers = sum(w.get('nthreads', 1) for w in info.get('workers', {}).values())
+        self.startup_s = time.perf_counter() - t0
         return self
 
     def __exit__(self, *exc) -> None:
