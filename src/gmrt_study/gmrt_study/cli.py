@@ -15,6 +15,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -79,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='k in tau = k (V+v)|V+v|, N m/(m/s)^2 (default 4938 from the GMRT record: 49 kN m at 3.15 m/s)')
     r = ap.add_argument_group('runs')
     r.add_argument('--duration', type=float, default=300.0, help='simulated seconds per run (default 300)')
+    r.add_argument('--fleet-duration', type=float, default=150.0,
+                   help='simulated seconds per fleet run (default 150; the nominal is run the same way to compare)')
     r.add_argument('--warmup', type=float, default=30.0, help='first seconds of each run dropped (default 30)')
     r.add_argument('--step', type=float, default=0.005, help='simulator step h, s (default 0.005; 0.0005 = the '
                    'project default, 10x slower)')
@@ -122,8 +125,10 @@ def settings_from_args(a: argparse.Namespace):
                     ('--height', a.height), ('--roughness', a.roughness)):
         _positive(name, v)
     _positive('--warmup', a.warmup, zero=True)
-    if a.warmup >= a.duration:
-        raise ValueError(f'--warmup ({a.warmup:g} s) must be shorter than --duration ({a.duration:g} s)')
+    _positive('--fleet-duration', a.fleet_duration)
+    for name, d in (('--duration', a.duration), ('--fleet-duration', a.fleet_duration)):
+        if a.warmup >= d:
+            raise ValueError(f'--warmup ({a.warmup:g} s) must be shorter than {name} ({d:g} s)')
     if a.turbulence is not None:
         _positive('--turbulence', a.turbulence, zero=True)
     if a.torque_coefficient is not None:
@@ -163,7 +168,8 @@ def settings_from_args(a: argparse.Namespace):
     models = (rec, dav) if a.wind == 'record' else (dav, rec)
     return Settings(config=config, speeds=speeds, seeds=int(a.seeds), fleet=fleet, fleet_source=source,
                     fleet_seeds=int(a.fleet_seeds), models=models, duration_s=float(a.duration),
-                    warmup_s=float(a.warmup), h_s=float(a.step), design=a.design, seed=int(a.seed),
+                    warmup_s=float(a.warmup), fleet_duration_s=float(a.fleet_duration), h_s=float(a.step),
+                    design=a.design, seed=int(a.seed),
                     controllers=ctrls, spectrum_duration_s=float(a.spectrum_duration), tf_period_s=float(a.tf_period),
                     tf_settle_s=float(a.tf_settle), tf_periods=int(a.tf_periods))
 
@@ -187,8 +193,20 @@ def run_study(st, out: Path, engine, progress: bool = True) -> dict:
     res = {}
     with engine.open() as ex:
         t_up = time.perf_counter() - t0
-        for name, label in (('margins', 'margins'), ('frequency', 'frequency view'), ('runs', 'runs')):
-            res[name] = run_sweep(sw[name], out / name, ex, progress=progress, label=f'wind study {label}')
+        # the frequency view's few long runs go alongside the others (a thread sharing the client)
+        side = _Background(run_sweep, sw['frequency'], out / 'frequency', ex, progress=False) \
+            if ex.kind == 'dask' else None
+        names = (('margins', 'margins'), ('runs', 'runs')) + ((('frequency', 'frequency view'),) if side is None else ())
+        try:
+            for name, label in names:
+                res[name] = run_sweep(sw[name], out / name, ex, progress=progress, label=f'wind study {label}')
+        except BaseException:
+            if side is not None:
+                ex.cancel()               # stop the frequency view too; its saved rows stay
+                side.join(quiet=True)
+            raise
+        if side is not None:
+            res['frequency'] = side.join()
         workers, address = ex.workers, getattr(ex, 'address', '')
     wall = time.perf_counter() - t0
     summary = summarize(st, res['runs'].table, res['margins'].table, res['frequency'].table)
@@ -202,11 +220,34 @@ def run_study(st, out: Path, engine, progress: bool = True) -> dict:
     return summary
 
 
+class _Background(threading.Thread):
+    """A call in a thread whose result (or exception) `join` hands back."""
+
+    def __init__(self, fn, *args, **kwargs):
+        super().__init__(daemon=True)
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+        self.result = self.error = None
+        self.start()
+
+    def run(self):
+        try:
+            self.result = self.fn(*self.args, **self.kwargs)
+        except BaseException as exc:      # noqa: BLE001 - handed to the caller
+            self.error = exc
+
+    def join(self, quiet: bool = False):
+        super().join()
+        if self.error is not None and not quiet:
+            raise self.error
+        return self.result
+
+
 def _settings_dict(st) -> dict:
     return {'config': st.config, 'speeds_kmh': list(st.speeds), 'seeds': st.seeds, 'fleet': st.fleet_source,
             'antennas': len(st.fleet), 'fleet_seeds': st.fleet_seeds, 'controllers': list(st.controllers),
             'main_wind': st.main.name, 'wind_models': [m.describe() for m in st.models],
             'duration_s': st.duration_s, 'warmup_s': st.warmup_s, 'record_s': st.duration_s - st.warmup_s,
+            'fleet_duration_s': st.fleet_duration_s,
             'h_s': st.h_s, 'wind_dt_s': st.wind_dt_s, 'design': st.design, 'seed': st.seed,
             'tracking_rates_arcsec_s': {'sidereal': 15.0, 'fastest': 150.0},
             'spectrum_speed_kmh': st.spectrum_speed_kmh, 'spectrum_duration_s': st.spectrum_duration_s}

@@ -81,7 +81,7 @@ class WindLoop:
 
 
 def wind_loop(p: AxisParams, controller: str, design: DiscreteDesign | None = None,
-              n_freq: int = 1500) -> WindLoop:
+              n_freq: int = 800) -> WindLoop:
     """The linear sampled loop of `controller` on antenna `p` (LQG designed on `design`, default `p`);
     margins and bandwidth searched on `n_freq` log-spaced frequencies."""
     plant = analog_plant(p)
@@ -109,15 +109,20 @@ class Prediction:
         return math.hypot(self.mean, self.gust_rms)
 
 
-def predict(loop: WindLoop, model, speed_kmh: float, n: int = 3000) -> Prediction:
-    """Mean error H(1) E[tau] and gust rms sqrt(int |H|^2 S_tau df) of `loop` in `model` (gmrt_study.gusts)."""
-    if speed_kmh <= 0:
-        return Prediction(0.0, 0.0)
+def predict(loop: WindLoop, model, speeds_kmh, n: int = 2000) -> list[Prediction]:
+    """For each speed: mean error H(1) E[tau] and gust rms sqrt(int |H|^2 S_tau df) of `loop` in
+    `model` (gmrt_study.gusts), |H| evaluated once on `n` log-spaced frequencies up to Nyquist."""
     f = np.logspace(-7, math.log10(0.5 / loop.T * (1 - 1e-9)), n)
-    S = model.torque_psd(f, speed_kmh)
-    H = loop.tf(f)
-    var = float(np.trapezoid(np.abs(H) ** 2 * S * f, np.log(f)))
-    return Prediction(loop.dc_gain() * model.mean_torque(speed_kmh), math.sqrt(max(var, 0.0)))
+    H2 = np.abs(loop.tf(f)) ** 2
+    dc = loop.dc_gain()
+    out = []
+    for v in speeds_kmh:
+        if v <= 0:
+            out.append(Prediction(0.0, 0.0))
+            continue
+        var = float(np.trapezoid(H2 * model.torque_psd(f, v) * f, np.log(f)))
+        out.append(Prediction(dc * model.mean_torque(v), math.sqrt(max(var, 0.0))))
+    return out
 
 
 def run_margins(spec: dict, seed) -> dict:
@@ -135,7 +140,7 @@ def run_margins(spec: dict, seed) -> dict:
     model = GustModel(spec['wind_model'], float(spec['turbulence']), float(spec['length_m']),
                       float(spec['torque_coefficient']))
     speeds = [float(v) for v in str(spec['speeds_kmh']).split(',')]
-    pr = [predict(loop, model, v) for v in speeds]
+    pr = predict(loop, model, speeds)
     m = loop.margins
     return {'phase_margin_deg': m.phase_margin_deg, 'gain_margin_db': m.gain_margin_db,
             'gain_margin_low_db': m.gain_margin_low_db, 'vector_margin': m.vector_margin,

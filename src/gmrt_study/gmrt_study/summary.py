@@ -208,7 +208,6 @@ def _fleet(st, c, m, main, v_ref) -> dict:
     from gmrt_study.fleet import SPREADS
     from gmrt_study.wind_study import NOMINAL
     fleet = c['part'] == 'fleet'
-    curve_main = (c['part'] == 'curve') & (c['condition'] == 'main')
     ants = []
     names = [NOMINAL] + [a.name for a in st.fleet]
     values = {a.name: dict(a.values) for a in st.fleet}
@@ -225,11 +224,10 @@ def _fleet(st, c, m, main, v_ref) -> dict:
                  'vector_margin': float(m['vector_margin'][i]), 'delay_margin_s': float(m['delay_margin_s'][i]),
                  'bandwidth_hz': float(m['bandwidth_hz'][i]), 'stable': bool(m['stable'][i]), 'speeds': {}}
             for j, v in enumerate(st.speeds):
-                src = (fleet & (c['antenna'] == name)) if name != NOMINAL else curve_main
-                sel = src & (c['controller'] == ctrl) & (c['speed_kmh'] == v)
+                sel = fleet & (c['antenna'] == name) & (c['controller'] == ctrl) & (c['speed_kmh'] == v)
                 gust = c['gust'][sel]
                 ms = c['ms_arcsec2'][sel]
-                nom = curve_main & (c['controller'] == ctrl) & (c['speed_kmh'] == v)
+                nom = fleet & (c['antenna'] == NOMINAL) & (c['controller'] == ctrl) & (c['speed_kmh'] == v)
                 nom_same = nom & np.isin(c['gust'], gust)
                 ratio = math.sqrt(ms.mean() / c['ms_arcsec2'][nom_same].mean()) if ms.size and nom_same.any() else float('nan')
                 d['speeds'][_skey(v)] = {'rms_arcsec': pooled_rms(ms), 'n_runs': int(ms.size),
@@ -246,7 +244,7 @@ def _fleet(st, c, m, main, v_ref) -> dict:
         by_rms = max(members, key=lambda a: a['controllers'][ctrl]['speeds'][_skey(v_ref)]['rms_scaled_arcsec'])
         by_pm = min(members, key=lambda a: a['controllers'][ctrl]['phase_margin_deg'])
         x = by_rms['controllers'][ctrl]['speeds'][_skey(v_ref)]
-        pooled = fleet & (c['controller'] == ctrl) & (c['speed_kmh'] == v_ref)
+        pooled = fleet & (c['antenna'] != NOMINAL) & (c['controller'] == ctrl) & (c['speed_kmh'] == v_ref)
         worst[ctrl] = {'antenna': by_rms['name'], 'rms_arcsec': x['rms_scaled_arcsec'],
                        'ratio_to_nominal': x['ratio_to_nominal'], 'speed_kmh': v_ref,
                        'lowest_phase_margin_antenna': by_pm['name'],
@@ -255,6 +253,7 @@ def _fleet(st, c, m, main, v_ref) -> dict:
                        'fleet_rms_arcsec': pooled_rms(c['ms_arcsec2'][pooled]) if pooled.any() else float('nan'),
                        'fleet_p99_arcsec': pooled_percentile(c['hist'][pooled], 99.0) if pooled.any() else float('nan')}
     return {'source': st.fleet_source, 'antennas_n': len(st.fleet), 'seeds_per_antenna': st.fleet_seeds,
+            'duration_s': st.fleet_duration_s,
             'spreads': [{'key': s.key, 'sd': s.sd, 'lognormal': s.lognormal, 'also': list(s.also), 'source': s.source}
                         for s in SPREADS],
             'worst': worst, 'antennas': ants}

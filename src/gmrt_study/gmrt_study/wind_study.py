@@ -59,6 +59,7 @@ class Settings:
     models: tuple[GustModel, ...]            # main first
     duration_s: float = 300.0
     warmup_s: float = 30.0
+    fleet_duration_s: float = 150.0
     h_s: float = 0.005
     wind_dt_s: float = 0.05
     design: str = 'nominal'
@@ -96,34 +97,43 @@ def _nominal_fields(st: Settings) -> dict:
     return _antenna_fields(NOMINAL, st.config, antenna_values(load_params(st.config)))
 
 
-def _base(st: Settings, ant: dict, controller: str, cond: Condition) -> dict:
+def _base(st: Settings, ant: dict, controller: str, cond: Condition, duration: float | None = None) -> dict:
     m = st.model(cond.wind)
     return {**ant, 'design': st.design, 'design_config': st.config, 'controller': controller,
             'tracking': cond.tracking, 'rate_arcsec_s': TRACKING_RATES[cond.tracking],
             'wind_model': m.name, 'turbulence': m.turbulence, 'length_m': m.length,
-            'torque_coefficient': m.torque_coefficient, 'duration_s': st.duration_s, 'warmup_s': st.warmup_s,
+            'torque_coefficient': m.torque_coefficient, 'duration_s': duration or st.duration_s,
+            'warmup_s': st.warmup_s,
             'h_s': st.h_s, 'wind_dt_s': st.wind_dt_s}
 
 
-def _cost(st: Settings, controller: str) -> float:
-    return st.duration_s * (1.0 if controller == 'classical' else 1.6)
+def _cost(duration: float, controller: str) -> float:
+    return duration * (1.0 if controller == 'classical' else 1.6)
 
 
 def run_cases(st: Settings) -> list[Case]:
+    """The nominal antenna's curves (every condition, all seeds, `duration_s`), then the fleet: the
+    nominal again and every fleet antenna, main condition, the first `fleet_seeds` seeds,
+    `fleet_duration_s` (the nominal in the same gusts and duration is what the antennas are
+    compared with)."""
     cases = []
-    members = [('curve', _nominal_fields(st), conditions(st), st.seeds)]
+    nominal = _nominal_fields(st)
+    members = [('curve', nominal, conditions(st), st.seeds, st.duration_s)]
     main = conditions(st)[:1]
-    members += [('fleet', _antenna_fields(a.name, a.config, a.values), main, st.fleet_seeds) for a in st.fleet]
-    for part, ant, conds, n_seeds in members:
+    if st.fleet:
+        members.append(('fleet', nominal, main, st.fleet_seeds, st.fleet_duration_s))
+    members += [('fleet', _antenna_fields(a.name, a.config, a.values), main, st.fleet_seeds, st.fleet_duration_s)
+                for a in st.fleet]
+    for part, ant, conds, n_seeds, dur in members:
         for cond in conds:
             for c in st.controllers:
-                base = _base(st, ant, c, cond)
+                base = _base(st, ant, c, cond, dur)
                 for v in st.speeds:
                     for g in (range(n_seeds) if v > 0 else range(1)):
                         spec = dict(base, part=part, condition=cond.name, speed_kmh=float(v), gust=g)
                         key = f'{part}/{ant["antenna"]}/{cond.name}/{c}/{v:g}/{g}'
                         cases.append(Case(key, spec, seed_key=(GUST_STREAM, g),
-                                          group=f'{ant["antenna"]}/{c}', cost=_cost(st, c)))
+                                          group=f'{part}/{ant["antenna"]}/{c}', cost=_cost(dur, c)))
     return cases
 
 
@@ -160,15 +170,11 @@ def sweeps(st: Settings) -> dict[str, Sweep]:
 
 
 def n_runs(st: Settings) -> int:
-    windy = sum(1 for v in st.speeds if v > 0)
-    calm = len(st.speeds) - windy
-    per = windy * st.seeds + calm
-    fleet = windy * st.fleet_seeds + calm
-    return len(st.controllers) * (len(conditions(st)) * per + len(st.fleet) * fleet)
+    return len(run_cases(st))
 
 
 def simulated_seconds(st: Settings) -> float:
-    return n_runs(st) * st.duration_s + len(st.controllers) * (
+    return sum(c.spec['duration_s'] for c in run_cases(st)) + len(st.controllers) * (
         st.spectrum_duration_s + 2 * (st.tf_settle_s + st.tf_periods * st.tf_period_s))
 
 

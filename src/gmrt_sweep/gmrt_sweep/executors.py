@@ -15,7 +15,7 @@ import uuid
 from typing import Iterable, Iterator
 
 from gmrt_sweep.cases import SweepError
-from gmrt_sweep.tasks import Item, TaskResult, run_task
+from gmrt_sweep.tasks import Item, TaskResult, run_task, task_cost
 
 __all__ = ['SerialExecutor', 'DaskExecutor', 'cpu_count']
 
@@ -135,12 +135,13 @@ class DaskExecutor:
             KilledWorker = RuntimeError     # noqa: N806
         tasks = list(tasks)
         tag = uuid.uuid4().hex[:12]
-        # priorities keep the submission order (largest tasks first) on the scheduler; keys are unique
-        # per call, so a later sweep never meets an earlier sweep's result
-        self._futures = [self.client.submit(run_task, fn, root, t, pure=False, priority=len(tasks) - i,
-                                            key=f'gmrt-sweep-{tag}-{i}')
-                         for i, t in enumerate(tasks)]
-        for fut in as_completed(self._futures, loop=self.client.loop):
+        # the largest tasks first, also across sweeps running at once on this client (priority: the
+        # task's cost); keys are unique per call, so a sweep never meets another sweep's result
+        futs = [self.client.submit(run_task, fn, root, t, pure=False, priority=int(1000 * task_cost(t)),
+                                   key=f'gmrt-sweep-{tag}-{i}')
+                for i, t in enumerate(tasks)]
+        self._futures.extend(futs)
+        for fut in as_completed(futs, loop=self.client.loop):
             try:
                 yield fut.result()
             except KilledWorker as exc:

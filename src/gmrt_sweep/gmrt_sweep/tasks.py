@@ -16,7 +16,7 @@ from typing import Any
 
 from gmrt_sweep.cases import Sweep, resolve, run_seed
 
-__all__ = ['Item', 'Row', 'TaskResult', 'plan_tasks', 'run_task']
+__all__ = ['Item', 'Row', 'TaskResult', 'plan_tasks', 'run_task', 'task_cost']
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +27,7 @@ class Item:
     key: str
     spec: dict
     seed_key: tuple[int, ...]
+    cost: float = 1.0
 
 
 @dataclasses.dataclass
@@ -70,13 +71,16 @@ def plan_tasks(sweep: Sweep, todo: list[int], workers: int, tasks_per_worker: in
         if cur and (c.group != cur_group or cur_cost + c.cost > cap * (1 + 1e-9)):
             tasks.append(cur)
             cur, cur_cost = [], 0.0
-        cur.append(Item(i, c.key, dict(c.spec), sweep.seed_key(i)))
+        cur.append(Item(i, c.key, dict(c.spec), sweep.seed_key(i), float(c.cost)))
         cur_cost += c.cost
         cur_group = c.group
     tasks.append(cur)
-    cost = {id(t): sum(cases[it.index].cost for it in t) for t in tasks}
-    tasks.sort(key=lambda t: -cost[id(t)])
+    tasks.sort(key=lambda t: -task_cost(t))
     return tasks
+
+
+def task_cost(items: list[Item]) -> float:
+    return sum(it.cost for it in items)
 
 
 def run_task(fn: str, root: int, items: list[Item]) -> TaskResult:
