@@ -4,8 +4,8 @@
                      (10-90 % of the per-run rms over gust seeds), the k V^2 fit, the linear
                      prediction, the fleet's spread, the 1 arcmin specification; right: p99 and peak
 * conditions.png     the nominal antenna under each condition (wind model, tracking rate)
-* fleet.png          per-antenna rms at the spec wind per controller (worst named), margins and
-                     anti-resonance per antenna
+* fleet.png          per-antenna rms at the spec wind per controller (worst named), vector margin
+                     (unstable loops marked) and anti-resonance per antenna
 * wind_tf.png        wind torque -> pointing error, linear model (lines) and simulation (markers)
 * error_spectrum.png error PSD in gusts, simulated and linear
 * error_trace.png    the error of the three controllers in the same gust, with the torque
@@ -52,13 +52,23 @@ def rms_vs_speed(summary: dict, path: Path) -> Path:
         pk = [d['speeds'][k]['peak_arcsec'] for k in keys]
         bx.plot(v, p99, 's-', color=col, label=f'{ctrl} p99')
         bx.plot(v, pk, '^--', color=col, alpha=0.7, label=f'{ctrl} peak')
+    sat = sorted({v for d in summary['controllers'].values() for v in d['drive_saturates_kmh']})
+    held = [d['speeds'][k]['peak_arcsec'] for d in summary['controllers'].values()
+            for k in d['speeds'] if float(k) not in sat]
+    top = 3.0 * max(held + [SPEC_ARCSEC])
     for a in (ax, bx):
         a.axhline(SPEC_ARCSEC, color='k', lw=1.2)
         a.axvline(SPEC_SPEED_KMH, color='k', lw=0.8, ls='--')
-        a.text(1, SPEC_ARCSEC * 1.08, 'GMRT spec: 1 arcmin below 20 km/h', fontsize=8)
+        a.text(0.5, SPEC_ARCSEC * 1.08, 'GMRT spec: 1 arcmin below 20 km/h', fontsize=8)
         a.set_yscale('log')
         a.set_xlabel('mean wind speed (km/h)')
         a.grid(True, which='both', alpha=0.3)
+        if sat:
+            lo = min(sat) - 0.5 * (min(sat) - max([float(k) for k in keys if float(k) < min(sat)] or [0]))
+            a.axvspan(lo, max(sat) + 2, color='0.85', zorder=0)
+            a.text(lo + 0.5, top / 1.6, 'drive at its current limit > 1 % of the time:\nthe wind drives the dish off '
+                   '(values above the frame)', fontsize=7, va='top')
+            a.set_ylim(top=top)
     st = summary['settings']
     ax.set_title(f'rms pointing error, nominal antenna, {st["main_wind"]} wind, sidereal tracking\n'
                  f'band: 10-90 % of {st["seeds"]} runs of {st["record_s"]:g} s; bar: {summary["fleet"]["antennas_n"]} '
@@ -118,15 +128,21 @@ def fleet_plot(summary: dict, path: Path) -> Path:
     ax.legend(fontsize=8, ncol=3)
     ax.grid(True, axis='y', which='both', alpha=0.3)
     for j, ctrl in enumerate(ctrls):
-        pm = [a['controllers'][ctrl]['phase_margin_deg'] for a in ants]
-        bx.plot(x, pm, 'o-', color=COLORS.get(ctrl), ms=4, label=f'{ctrl} phase margin')
-    bx.set_ylabel('phase margin (deg)')
+        st = np.array([a['controllers'][ctrl]['stable'] for a in ants])
+        vm = np.array([a['controllers'][ctrl]['vector_margin'] if a['controllers'][ctrl]['stable'] else 0.0
+                       for a in ants])
+        bx.plot(x, vm, 'o-', color=COLORS.get(ctrl), ms=4, label=f'{ctrl}')
+        if (~st).any():
+            bx.plot(x[~st] + 0.1 * (j - 1), np.zeros((~st).sum()), 'X', color=COLORS.get(ctrl), ms=9,
+                    label=f'{ctrl}: closed loop unstable ({(~st).sum()})')
+    bx.set_ylabel('vector margin min|1 + L|')
+    bx.set_ylim(-0.05, 1.0)
     bx.grid(True, alpha=0.3)
     b2 = bx.twinx()
     b2.plot(x, [a['anti_resonance_hz'] for a in ants], 'k^', ms=4, label='anti-resonance')
     b2.set_ylabel('anti-resonance (Hz)')
-    bx.legend(fontsize=7, loc='lower left', ncol=3)
-    b2.legend(fontsize=7, loc='lower right')
+    bx.legend(fontsize=7, loc='upper left', ncol=3)
+    b2.legend(fontsize=7, loc='upper right')
     bx.set_xticks(x)
     bx.set_xticklabels(names, rotation=90, fontsize=7)
     return save(fig, path)
