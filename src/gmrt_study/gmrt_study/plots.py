@@ -166,7 +166,8 @@ def tf_plot(freq: dict, path: Path) -> Path:
                     mfc='none')
     am.set_ylabel('|error / torque| (arcsec per kN m)')
     am.set_title('wind torque on the dish -> pointing error: linear sampled loop vs batch simulation\n'
-                 '(multisine at 150"/s tracking; open circles: lines 20 dB above the quantization noise, '
+                 '(multisine at 150"/s tracking, less the run with the torque reversed; open circles: lines 20 dB above '
+                 'the quantization noise, '
                  'dots: below it)', fontsize=9)
     am.legend(fontsize=7, ncol=1, loc='lower center')
     ap.set_ylabel('phase (deg)')

@@ -140,6 +140,8 @@ def run_sweep(sweep: Sweep, folder: str | os.PathLike, engine=Engine(), progress
                     bar.update(resumed + ran, _note(resumed + ran, len(sweep.cases), ex))
                 store.flush()
                 t_done = time.perf_counter()
+                if resumed + ran < len(sweep.cases):       # tasks cancelled (another sweep on the cluster stopped)
+                    raise KeyboardInterrupt
     except KeyboardInterrupt:
         ex.cancel()
         store.flush()
