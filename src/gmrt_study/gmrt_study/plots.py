@@ -45,9 +45,10 @@ def rms_vs_speed(summary: dict, path: Path) -> Path:
             ax.plot(vv, np.sqrt(kf['floor_arcsec'] ** 2 + (kf['k_arcsec_per_kmh2'] * vv ** 2) ** 2), ':', color=col, lw=1)
         lin = [d['speeds'][k]['linear_prediction']['rms_arcsec'] for k in keys]
         ax.plot(v, lin, 'x', color=col, ms=7, mew=1.5)
-        lo = [min(a['controllers'][ctrl]['speeds'][k]['rms_scaled_arcsec'] for a in fleet) for k in keys]
-        hi = [max(a['controllers'][ctrl]['speeds'][k]['rms_scaled_arcsec'] for a in fleet) for k in keys]
-        ax.vlines(v + {'classical': -0.6, 'LQG': 0.0}.get(ctrl, 0.6), lo, hi, color=col, lw=3, alpha=0.55)
+        if summary['fleet']['antennas_n']:
+            lo = [min(a['controllers'][ctrl]['speeds'][k]['rms_scaled_arcsec'] for a in fleet) for k in keys]
+            hi = [max(a['controllers'][ctrl]['speeds'][k]['rms_scaled_arcsec'] for a in fleet) for k in keys]
+            ax.vlines(v + {'classical': -0.6, 'LQG': 0.0}.get(ctrl, 0.6), lo, hi, color=col, lw=3, alpha=0.55)
         p99 = [d['speeds'][k]['p99_arcsec'] for k in keys]
         pk = [d['speeds'][k]['peak_arcsec'] for k in keys]
         bx.plot(v, p99, 's-', color=col, label=f'{ctrl} p99')
@@ -213,8 +214,9 @@ def trace_plot(freq: dict, speed: float, wind: str, path: Path) -> Path:
 
 def write_figures(summary: dict, freq_table, out: Path) -> list[Path]:
     out = Path(out)
-    paths = [rms_vs_speed(summary, out / 'rms_vs_speed.png'), conditions_plot(summary, out / 'conditions.png'),
-             fleet_plot(summary, out / 'fleet.png')]
+    paths = [rms_vs_speed(summary, out / 'rms_vs_speed.png'), conditions_plot(summary, out / 'conditions.png')]
+    if summary['fleet']['antennas_n']:
+        paths.append(fleet_plot(summary, out / 'fleet.png'))
     if freq_table is not None and freq_table.num_rows:
         fq = columns(freq_table)
         wind = summary['settings']['main_wind']

@@ -239,7 +239,7 @@ def _fleet(st, c, m, main, v_ref) -> dict:
         entry['controllers'] = per_ctrl
         ants.append(entry)
     worst = {}
-    for ctrl in st.controllers:
+    for ctrl in (st.controllers if st.fleet else ()):
         members = [a for a in ants if a['name'] != NOMINAL] or ants
         by_rms = max(members, key=lambda a: a['controllers'][ctrl]['speeds'][_skey(v_ref)]['rms_scaled_arcsec'])
         by_pm = min(members, key=lambda a: a['controllers'][ctrl]['phase_margin_deg'])
