@@ -64,8 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--antennas', default='30', metavar='N|DIR',
                     help='fleet: N antennas drawn from the stated spreads, or a folder of params files, one per '
                          'antenna (default 30; 0: nominal only)')
-    ap.add_argument('--fleet-seeds', type=int, default=3,
-                    help='gust seeds per fleet antenna: the first K of the nominal\'s (default 3)')
+    ap.add_argument('--fleet-seeds', type=int, default=None,
+                    help='gust seeds per fleet antenna: the first K of the nominal\'s (default 3, at most --seeds)')
     ap.add_argument('--controllers', default='classical,LQG,LQG + integral',
                     help='comma-separated subset of: classical, LQG, LQG + integral')
     g = ap.add_argument_group('wind')
@@ -117,6 +117,8 @@ def settings_from_args(a: argparse.Namespace):
     config = str(Path(config).resolve())
     speeds = parse_speeds(a.speeds)
     _positive('--seeds', a.seeds, integer=True)
+    if a.fleet_seeds is None:
+        a.fleet_seeds = min(3, a.seeds)
     _positive('--fleet-seeds', a.fleet_seeds, integer=True)
     if a.fleet_seeds > a.seeds:
         raise ValueError(f'--fleet-seeds ({a.fleet_seeds}) cannot exceed --seeds ({a.seeds}): the fleet uses the '
@@ -186,13 +188,13 @@ def run_study(st, out: Path, engine, progress: bool = True) -> dict:
     from gmrt_study.summary import summarize
     from gmrt_study.wind_study import n_runs, simulated_seconds, sweeps
     from gmrt_sweep import run_sweep
-    out.mkdir(parents=True, exist_ok=True)
     sw = sweeps(st)
     t0 = time.perf_counter()
     load0 = _load()
     res = {}
     with engine.open() as ex:
         t_up = time.perf_counter() - t0
+        out.mkdir(parents=True, exist_ok=True)       # only once the engine is up: a refused start leaves nothing
         # the frequency view's few long runs go alongside the others (a thread sharing the client)
         side = _Background(run_sweep, sw['frequency'], out / 'frequency', ex, progress=False) \
             if ex.kind == 'dask' else None

@@ -21,13 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from gmrt_common.axis_params import AxisParams
+from gmrt_common.errors import InputError
 from gmrt_common.params import load_params, replace
 
 __all__ = ['Spread', 'SPREADS', 'FLEET_KEYS', 'Antenna', 'draw_fleet', 'folder_fleet', 'antenna_values',
            'anti_resonance_hz', 'FleetError']
 
 
-class FleetError(ValueError):
+class FleetError(InputError):
     """A fleet that cannot be built (bad folder, bad file); the message names it."""
 
 

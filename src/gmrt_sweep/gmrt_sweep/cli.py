@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ['add_engine_arguments', 'engine_from_args']
+__all__ = ['add_engine_arguments', 'engine_from_args', 'check_address']
 
 
 def add_engine_arguments(ap: argparse.ArgumentParser) -> None:
@@ -27,4 +27,17 @@ def engine_from_args(args: argparse.Namespace):
         raise SweepError(f'--workers must be >= 1, got {args.workers}')
     if not args.connect_timeout > 0:
         raise SweepError(f'--connect-timeout must be > 0 s, got {args.connect_timeout}')
+    if args.scheduler is not None and args.engine == 'serial':
+        raise SweepError('--scheduler needs --engine dask (the serial engine runs in this process)')
+    if args.scheduler is not None:
+        check_address(args.scheduler)
     return Engine(args.engine, args.workers, args.scheduler, args.connect_timeout)
+
+
+def check_address(address: str) -> None:
+    """Refuse a scheduler address that is not PROTOCOL://HOST:PORT or HOST:PORT."""
+    import re
+    from gmrt_sweep.cases import SweepError
+    if not re.fullmatch(r'((tcp|tls|ws|wss|ucx)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.\-]+):\d{1,5}', address.strip()):
+        raise SweepError(f'--scheduler {address!r}: give the scheduler\'s address as tcp://HOST:PORT '
+                         f'(what `dask scheduler` prints, e.g. tcp://10.0.0.5:8786)')

@@ -90,6 +90,8 @@ class DaskExecutor:
                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster, set_as_default=False)
             else:
+                from gmrt_sweep.cli import check_address
+                check_address(self.scheduler)
                 self.client = Client(self.scheduler, timeout=self.connect_timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             self.close()
