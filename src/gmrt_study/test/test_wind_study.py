@@ -122,7 +122,7 @@ def test_small_study_end_to_end_and_resume(tmp_path, capsys):
     assert 0 < s['ratio_lqg_classical'] < 1 and 0 < s['ratio_lqg_integral_classical'] < s['ratio_lqg_classical']
     assert s['fleet']['worst']['classical']['antenna'] in ('A01', 'A02')
     assert set(s['conditions']) == {'main', 'fastest', 'wind:davenport'}
-    assert s['timing']['runs'] == 3 * 3 * 3 + 2 * 3 * 2
+    assert s['timing']['runs'] == 3 * 3 * 3 + 3 * 3 * 2      # nominal curves + (nominal + 2 antennas) in the fleet
     for f in ('summary.json', 'rms_vs_speed.png', 'conditions.png', 'fleet.png', 'wind_tf.png', 'error_spectrum.png',
               'error_trace.png', 'runs/results.parquet'):
         assert (tmp_path / 'w' / f).exists(), f
