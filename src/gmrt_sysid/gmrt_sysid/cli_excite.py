@@ -8,6 +8,7 @@ peak current and speed on the linear model of --config.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -56,12 +57,14 @@ def main(argv: list[str] | None = None) -> int:
         print('gmrt excite: design refused: ' + '; '.join(bad) + ' (--force writes it anyway)', file=sys.stderr)
         return 2
     out = Path(args.out)
+    rate = 200.0                        # graph.exchange_rate: the plant node ends on its grid (5 ms)
+    duration = math.ceil(round(d.duration * rate, 6)) / rate
     params_rel = os.path.relpath(Path(args.config).resolve(), out.resolve().parent)
     scen = {'name': f'excite_{d.kind}',
             'description': f'{d.kind} at the velocity-loop test input, DAC at 0 V: ' + '; '.join(d.notes),
-            'params': params_rel, 'duration': float(round(d.duration, 3)), 'initial': 'rest', 'controller': 'none',
+            'params': params_rel, 'duration': duration, 'initial': 'rest', 'controller': 'none',
             'reference': {'kind': 'hold', 'position': 0.0}, 'test_input': d.spec, 'wind': None,
-            'graph': {'mode': 'lockstep', 'exchange_rate': 200.0, 'tacho_mode': 'linear',
+            'graph': {'mode': 'lockstep', 'exchange_rate': rate, 'tacho_mode': 'linear',
                       'nodes': ['plant', 'drive', 'position_loop', 'lqg', 'command_source']}}
     text = (f'# gmrt excite {" ".join(argv if argv is not None else sys.argv[1:])}\n'
             f'# analysis start: {d.analysis_start:g} s (offset settled); linear-model peaks: '
