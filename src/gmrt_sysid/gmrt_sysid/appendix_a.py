@@ -25,7 +25,12 @@ the project's estimate from the same file):
    spectrum, DC and the mirrored negative frequencies included: an offset on
    the input (DC larger than the sine's bin), a 50 Hz pick-up or a harmonic
    on the output larger than the fundamental takes another bin, and the
-   "gain" compares different frequencies;
+   "gain" compares different frequencies. Even on a clean sine the search
+   is a tie: a real record has ``|X(k)| = |X(n - k)|``, so the peak and its
+   mirror are equal and rounding in the FFT picks one; when it picks the
+   mirror for one channel only, that channel's phase is negated (and
+   ``freq`` reads fs - f when it is the input): another source of the
+   erratic phase;
 6. rectangular window on a record that is not a whole number of periods:
    the sine leaks into neighbouring bins, the peak bin's magnitude is low by
    up to 3.9 dB (scalloping) and its phase is off by up to 90 deg times the
@@ -33,7 +38,8 @@ the project's estimate from the same file):
    the phase difference are nearly right when both peaks sit in the same bin.
 
 The project's estimate (:func:`sine_response`) finds the test frequency from
-the input (interpolated peak of a Hann-windowed spectrum), fits
+the input (interpolated peak of a Hann-windowed spectrum, then the frequency
+within one bin that fits the input best), fits
 a sin + b cos + c to both channels at that frequency by least squares over
 the whole record (no leakage, DC removed, harmonics and pick-up orthogonal),
 and reports 20 log10 of the gain and the wrapped phase of y/u, with the
@@ -116,12 +122,15 @@ def sine_response(t: np.ndarray, u: np.ndarray, y: np.ndarray, f: float | None =
     """Gain and phase of y over u at the test frequency (found from u when not given)."""
     fs = 1.0 / float(np.median(np.diff(t)))
     f0 = _peak_frequency(u, fs) if f is None else f
-    if f is None:                                   # refine: the frequency that fits u best
-        best = (math.inf, f0)
-        for df in np.linspace(-0.5, 0.5, 21) * fs / u.size:
-            _, r = _fit(t, u, f0 + df)
-            best = min(best, (float(r @ r), f0 + df))
-        f0 = best[1]
+    if f is None:                                   # refine: the frequency that fits u best (within one bin)
+        import scipy.optimize
+        b = fs / u.size
+
+        def sse(x):
+            r = _fit(t, u, x)[1]
+            return float(r @ r)
+        f0 = float(scipy.optimize.minimize_scalar(sse, bounds=(f0 - b, f0 + b), method='bounded',
+                                                  options={'xatol': 1e-9 * fs}).x)
     Pu, _ = _fit(t, u, f0)
     Py, ry = _fit(t, y, f0)
     H = Py / Pu

@@ -365,8 +365,9 @@ def to_recording(table: DaqTable, cmap: list[ColumnMap], rate: float | None = No
     # true sample instant of every channel: scan stamp + its place in the scan (column order) x skew - its delay
     order = sorted(chans, key=lambda c: c.column)
     shift = {c.signal: order.index(c) * skew - delays.get(c.signal, 0.0) for c in chans}
-    lo = max([0.0] + [-s for s in shift.values()])
-    hi = min([0.0] + [-s for s in shift.values()])
+    # channel c is known at t_scan + shift[c]: the output grid stays inside every channel's span
+    lo = max([0.0] + list(shift.values()))
+    hi = min([0.0] + list(shift.values()))
     keep = (t_scan + 1e-12 >= t_scan[0] + lo) & (t_scan - 1e-12 <= t_scan[-1] + hi)
     if not keep.all():
         notes.append(f'{int((~keep).sum())} scan(s) at the ends dropped: the skew/delay correction would '
@@ -383,14 +384,16 @@ def to_recording(table: DaqTable, cmap: list[ColumnMap], rate: float | None = No
         if frac > 0.01:
             notes.append(f'WARNING {c.signal} (column {c.column + 1}): {100 * frac:.1f} % of the samples sit at '
                          f'its extreme value: clipped by the DAQ input range?')
+    # the origin is the file's first scan, not the first one kept: scans dropped at the start must not
+    # shift every channel by their length
     if start is not None:
-        t = t_out - t_out[0] + start
-    elif tmap is not None and 0.0 <= t_out[0] <= 1.0:
+        t = t_out - t_scan[0] + start
+    elif tmap is not None and 0.0 <= t_scan[0] <= 1.0:
         t = t_out                                   # the time column's own origin
     else:
         if tmap is not None:
-            notes.append(f'time column starts at {t_out[0]:.9g} s: the first scan is taken as t = 0')
-        t = t_out - t_out[0]
+            notes.append(f'time column starts at {t_scan[0]:.9g} s: the first scan is taken as t = 0')
+        t = t_out - t_scan[0]
     if t.size < 50:
         raise DaqError(f'{table.path}: {t.size} samples; at least 50 are needed')
     analog = {k: series[k] for k in ('V_tacho', 'I_a', 'V_cmd') if k in series}

@@ -59,7 +59,6 @@ def test_malformed_daq_files_get_one_line_naming_line_and_column(tmp_path, body,
     assert not (tmp_path / 'bag').exists()
 
 
-@pytest.mark.xfail(reason='open: fails in the last run, not yet investigated (skew/delay or decimal-comma path)', strict=False)
 def test_daq_units_scales_decimal_commas_skew_and_delay(tmp_path):
     from gmrt_sysid.daq import read_daq
     t = np.arange(2000) / 500.0
@@ -74,6 +73,9 @@ def test_daq_units_scales_decimal_commas_skew_and_delay(tmp_path):
     rec, notes = read_daq(f, 'test_input=1,V_tacho=2:mV*-1,I_a=3:V*20', rate=500.0, skew=skew,
                           delays={'V_tacho': delay})
     assert any('decimal commas' in n for n in notes)
+    # I_a is known from +0.8 ms, V_tacho until 2.6 ms before the last scan: one scan dropped at the start, two at
+    # the end, and the time stays the scan's (it was re-zeroed on the first kept scan: every channel 2 ms late)
+    assert rec.t[0] == pytest.approx(0.002) and rec.t[-1] == pytest.approx(t[-3])
     m = rec.analog['V_tacho']
     ref = 0.5 * np.sin(2 * math.pi * f0 * rec.t)
     assert np.max(np.abs(m - ref)) < 2e-3           # linear interpolation at 2 Hz, 500 Hz: < 0.1 % of 0.5 V
@@ -124,22 +126,43 @@ def test_frf_on_a_simulated_log_sweep_matches_the_model(tmp_path, azimuth, confi
     assert (tmp_path / 'frf' / 'frf_V_tacho.png').exists()
 
 
-@pytest.mark.xfail(reason='open: fails in the last run, not yet investigated (the phase convention of the check)', strict=False)
 def test_seed_program_quirks_and_the_projects_sine_estimate(tmp_path):
     from gmrt_sysid.appendix_a import seed_program, sine_response
     dt, n = 0.002, 5000
     t = np.arange(n) * dt
     H = 0.5 * np.exp(-1j * math.radians(150.0))
-    f = 1.37
-    u = np.sin(2 * math.pi * f * t)
-    y = abs(H) * np.sin(2 * math.pi * f * t + np.angle(H))
+
+    def record(f):
+        u = np.sin(2 * math.pi * f * t)
+        return u, abs(H) * np.sin(2 * math.pi * f * t + np.angle(H))
+    # a whole number of periods (14 bins): the quirks alone, exactly
+    u, y = record(1.4)
     sp = seed_program(np.column_stack([u, y]), dt, 1, 2)
-    assert sp.mag == pytest.approx(10 * math.log(0.5), abs=0.05)          # 10 ln, not 20 log10
-    wrapped = (sp.phase - 180.0 + 180.0) % 360.0 - 180.0                     # the negated output adds 180
-    assert wrapped == pytest.approx(-150.0, abs=6.0)                         # leakage: not a whole number of periods
-    sr = sine_response(t, u, y)
-    assert sr.gain_db == pytest.approx(20 * math.log10(0.5), abs=1e-3)
-    assert sr.phase_deg == pytest.approx(-150.0, abs=0.05)
+    assert sp.i_in == sp.i_out == 15
+    assert sp.mag == pytest.approx(10 * math.log(0.5), abs=1e-9)              # 10 ln, not 20 log10
+    assert sp.phase == pytest.approx(-150.0 + 180.0, abs=1e-6)                # the negated output adds 180
+    assert sp.freq == pytest.approx(1.4 * n / (n - 1), rel=1e-12)             # (i - 1)/(n - 1)/dt
+    # 13.7 bins: |X(k)| = |X(n - k)| for a real record, so max() ties between a bin and its mirror and rounding
+    # decides (here the input's peak is read at the mirror: 'freq' 498.7 Hz, the input's phase negated); the
+    # magnitude keeps the leakage of the negative-frequency image (|D(k + k0)| / |D(k - k0)| = 1.1 % each way)
+    u, y = record(1.37)
+    sp = seed_program(np.column_stack([u, y]), dt, 1, 2)
+    assert {sp.i_in, sp.i_out} <= {15, n - 13}
+    Fu, Fy = np.fft.fft(u), np.fft.fft(-y)
+    assert abs(Fu[14]) == pytest.approx(abs(Fu[n - 14]), rel=1e-12)
+    img = abs(np.sin(math.pi * 27.7) / (n * np.sin(math.pi * 27.7 / n))) / abs(np.sin(math.pi * 0.3) / (n * np.sin(math.pi * 0.3 / n)))
+    assert abs(sp.mag - 10 * math.log(0.5)) <= 10 * math.log((1 + img) / (1 - img)) + 1e-9
+    expect = math.degrees(np.angle(Fy[sp.i_out - 1]) - np.angle(Fu[sp.i_in - 1]))
+    assert sp.phase == pytest.approx(expect, abs=1e-9)
+    if sp.i_in != sp.i_out:
+        assert sp.freq == pytest.approx((n - 14) / (n - 1) / dt)
+    # the project's estimate: frequency from the input, least-squares sine, no leakage
+    for f in (1.37, 1.4, 0.23):
+        u, y = record(f)
+        sr = sine_response(t, u, y)
+        assert sr.freq == pytest.approx(f, rel=1e-6)
+        assert sr.gain_db == pytest.approx(20 * math.log10(0.5), abs=1e-3)
+        assert sr.phase_deg == pytest.approx(-150.0, abs=0.05)
 
 
 def test_excite_writes_a_scenario_the_graph_loads(tmp_path, config_dir):
