@@ -26,7 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--params', default=','.join(DEFAULT), help=f"comma-separated, from {', '.join(PARAMS)}")
     ap.add_argument('--map', default=None)
     ap.add_argument('--rate', type=float, default=None)
-    ap.add_argument('--iterations', type=int, default=30, help='least-squares evaluations (each k+1 simulations)')
+    ap.add_argument('--iterations', type=int, default=30,
+                    help='least-squares evaluations per start (each k+1 simulations, about 1 s each)')
+    ap.add_argument('--restarts', type=int, default=2, help='further starts along the least determined axis')
     ap.add_argument('--json', action='store_true')
     args = ap.parse_args(argv)
     from gmrt_common.params import ParamError, load_params, write_params
@@ -39,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         p = load_params(args.model)
         rec = load_recording(args.recording, daq_map=args.map, rate=args.rate)
         with Progress('greybox') as bar:
-            res = estimate(rec, p, names, max_nfev=args.iterations, progress=bar)
+            res = estimate(rec, p, names, max_nfev=args.iterations, restarts=args.restarts, progress=bar)
     except (ParamError, RecordingError, ValueError) as exc:
         print(f'gmrt sysid greybox: {exc}', file=sys.stderr)
         return 2
@@ -62,6 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     pairs = [(names[i], names[j], res.corr[i, j]) for i in range(k) for j in range(i + 1, k) if abs(res.corr[i, j]) > 0.5]
     if pairs:
         print('correlations above 0.5: ' + ', '.join(f'{a}/{b} {c:+.2f}' for a, b, c in pairs))
+    for lab, ax in (('best', res.axes[0]), ('least', res.axes[-1])) if k > 1 else ():
+        comb = ' '.join(f'{c:+.2f} ln {n}' for n, c in ax['combination'].items())
+        print(f"{lab} determined combination: {comb}: 1 sigma {100 * ax['sd_log']:.3g} %")
+    if len(res.starts) > 1:
+        print('starts: ' + '; '.join(f"cost {s['cost']:.6g} after {s['evaluations']} evaluations, "
+                                     f"{s['sigmas_from_best']:.2g} sigma from the best" for s in res.starts))
     print('fit % (MATLAB compare, held-out blocks): ' + ', '.join(
         f'{s} {res.fit_pct[s]:.1f} (nominal {res.fit_pct_nominal[s]:.1f})' for s in res.fit_pct))
     for s, w in res.resid.items():

@@ -4,9 +4,14 @@ Everything gmrt_sysid needs from the doctor's engine goes through
 :class:`Engine`, so that the engine can be re-pointed in one place. Used:
 
 * ``gmrt_doctor.replay.resolve``: the current-loop bandwidth effect folded into the loop gain;
-* ``gmrt_doctor.replay.SimCache`` and ``Replayer(rec, p, cache).run(p)``: the recording's
-  inputs through the nonlinear closed loop for any parameter set (affine fast path for
-  R_m, K_t, J_uc, J_c, K_ad, K_gp, forward_gain);
+* ``gmrt_doctor.replay.SimCache(fast=False)`` and ``Replayer(rec, p, cache).run(p)``: the
+  recording's inputs through the nonlinear closed loop for any parameter set. The cache's
+  fast path is NOT used: it adds each parameter's derivative taken at the base set, which is
+  exact for one parameter at a time but drops the cross terms when several move together
+  (A[omega_uc, theta_c] = K_ad / J_uc: with J_uc x1.3 and K_ad x0.75 that entry comes out
+  0.52 instead of 0.58 of nominal; the truth then costs 12.7e6 against 2.6e4 exactly, and
+  a joint fit converges on the wrong model). Every parameter set is built in full (about
+  1 s per simulation on a loaded machine instead of 0.2 s);
 * ``gmrt_doctor.locate.noise_floors(rec, prediction)``: each signal's noise floor;
 * ``gmrt_doctor.objective.Split(rec)`` and ``Objective(rec, sigma, split)`` with
   ``.rho(pred)``, ``.residuals(pred, part, rho)``, ``.names``, ``.y``, ``.mask``:
@@ -30,11 +35,11 @@ __all__ = ['Engine']
 class Engine:
     """Replays one recording through parameter sets and weighs the residuals by the noise floors."""
 
-    def __init__(self, rec: Recording, p: AxisParams):
+    def __init__(self, rec: Recording, p: AxisParams, exact: bool = True):
         rec.validate()
         self.rec = rec
         self.p0 = resolve(p)
-        self.cache = SimCache()
+        self.cache = SimCache(fast=not exact)
         self.rp = Replayer(rec, self.p0, self.cache)
         self.nominal = self.rp.run(self.p0)
         self.sigma = noise_floors(rec, self.nominal)

@@ -207,13 +207,16 @@ def test_n4sid_agrees_with_nfoursid(prbs_rec, azimuth):
 
 
 # ------------------------------------------------------------------ grey box
-@pytest.mark.xfail(reason='NOT MET: J_uc 13.26e6 against 14.17e6 (-6 %): the fit stops in the J_uc/K_ad valley (correlation 0.96)', strict=False)
 def test_greybox_recovers_J_uc_and_K_ad(composite, azimuth, tmp_path):
     from gmrt_sysid.greybox import estimate
     pt, rec = composite
-    r = estimate(rec, azimuth, ('J_uc', 'K_ad'), max_nfev=12)
-    assert r.values['J_uc'] == pytest.approx(pt.mechanics.J_uc, rel=0.03)
-    assert r.values['K_ad'] == pytest.approx(pt.mechanics.K_ad, rel=0.03)
+    r = estimate(rec, azimuth, ('J_uc', 'K_ad'), restarts=1)
+    for n, v in (('J_uc', pt.mechanics.J_uc), ('K_ad', pt.mechanics.K_ad)):
+        assert r.values[n] == pytest.approx(v, rel=0.03)                    # the bound
+        # honest 1 sigma: the error is a few sigma at most (measured: +1.6 sigma, 0.008 % / 0.005 %)
+        assert 0 < r.sd[n] < 0.03 * v and abs(r.values[n] - v) < 5 * r.sd[n] + 1e-4 * v, (n, r.values[n], v, r.sd[n])
+    assert r.corr[0, 1] > 0.5                              # the valley: both move the anti-resonance
+    assert len(r.starts) == 2 and r.starts[1]['sigmas_from_best'] < 1.0
     assert min(r.fit_pct.values()) > 90.0
     assert set(r.resid) == {'V_tacho', 'I_a', 'V_cmd'}
 
