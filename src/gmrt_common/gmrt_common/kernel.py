@@ -278,7 +278,12 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
 
     Writes outputs ``C[m] x + D[m] u`` and the state after every `out_every`-th
     step into `y_out` and `x_out` (rows: n // out_every), and the mode used into
-    `mode_out` (n). Returns the number of output rows written.
+    `mode_out` (n). After a switching step the outputs are those of the mode the
+    step ends in, with that mode's held inputs: the blended inputs are right for
+    the state but not for the instant at the end of the step (a clamp engaging
+    would read, for one sample, the rail value blended with the unused hold
+    input: cmd A at -8.6 V between -10.97 V and the -11 V rail). Returns the
+    number of output rows written.
     """
     n = u_ext.shape[0]
     nx = x.shape[0]
@@ -295,6 +300,7 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
         for j in range(nu):
             u[j] = u_ext[k, j]
         m = select_mode(x, u, C, D, cfg, idx)
+        m_end = -1
         _linear_friction_step(m, x, u, Phi, Gam, cfg, idx, xa)
         # which mode does the end of the step belong to?
         m1 = _mode_at(xa, u, C, D, cfg, idx)
@@ -319,6 +325,7 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
                 x[i] = alpha * xa[i] + (1.0 - alpha) * xb[i]
             for j in range(nu):
                 u[j] = alpha * u[j] + (1.0 - alpha) * u1[j]
+            m_end = m1
             m = m1 if alpha < 0.5 else m
         else:
             for i in range(nx):
@@ -333,8 +340,12 @@ def advance(x, u_ext, Phi, Gam, C, D, cfg, idx, y_out, x_out, out_every, mode_ou
                 x[i5] = -lim5
         mode_out[k] = m
         if out_every > 0 and (k + 1) % out_every == 0:
-            for r in range(C.shape[1]):
-                y_out[rows, r] = _row(C, D, m, r, x, u)
+            if m_end >= 0:
+                for r in range(C.shape[1]):
+                    y_out[rows, r] = _row(C, D, m_end, r, x, u1)
+            else:
+                for r in range(C.shape[1]):
+                    y_out[rows, r] = _row(C, D, m, r, x, u)
             for i in range(nx):
                 x_out[rows, i] = x[i]
             rows += 1
