@@ -143,7 +143,8 @@ def compute(cfg_dir: str | os.PathLike | None = None, progress=None) -> dict:
         'resonance_hz': 'lightly damped closed-velocity-loop pole pair above the anti-resonance (modal frequency)',
         'sweep_peak_after_dip_hz': 'highest point of the simulated sweep gain after the dip',
         'position_step_settling_s': f'last exit from a +-{SETTLING_BAND_PCT:g} % band after a {STEP_DEG:g} deg step',
-        'ramp_tracking_error_arcsec': '|mean(theta_ref - theta_c)| over 300-600 s of a 15 arcsec/s ramp',
+        'ramp_tracking_error_arcsec': '|mean(theta_ref - theta_c)| over 300-600 s of a 15 arcsec/s ramp (the dish '
+                                      'runs ahead: theta_c - theta_ref is positive)',
     }
     return out
 
@@ -160,6 +161,7 @@ def _plots(res: dict, out: Path) -> list[Path]:
     plots.bode(am, ap, pcur.f, pcur.closed, 'closed loop, printed chain (forward_gain = 1)',
                scale=pcur.dc_gain, ls='--')
     am.axhline(-3, color='k', lw=0.6, ls=':')
+    am.set_ylabel('magnitude (dB; L re 1,\nclosed loops re their DC gain)')
     am.axvline(s['current_loop_bandwidth_hz'], color='C1', lw=0.8, ls=':')
     am.annotate(f"{s['current_loop_bandwidth_hz']:.0f} Hz (seed 333 Hz)", (s['current_loop_bandwidth_hz'], -3),
                 textcoords='offset points', xytext=(5, 10))
@@ -194,28 +196,45 @@ def _plots(res: dict, out: Path) -> list[Path]:
                        (2.68, 'seed sim 2.68 Hz', 'C3'), (3.24, 'C02 measured 3.24 Hz', 'C4')):
         am.axvline(fv, color=c, lw=0.8, ls=':', label=lab)
     am.set_ylim(-60, 40)
+    am.set_ylabel('magnitude (dB; re 1 V/V,\nclosed loop re its DC gain)')
     am.legend(fontsize=7)
     files.append(plots.save(fig, out / 'velocity_loop_bode.png'))
 
     swr, sg = res['sweep'], res['sweep_gain']
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 8))
+    fig = plt.figure(figsize=(8.5, 8.5))
+    gs = fig.add_gridspec(3, 1, height_ratios=[1, 1, 1.6])
+    a1 = fig.add_subplot(gs[0])
+    a2 = fig.add_subplot(gs[1], sharex=a1)
+    a3 = fig.add_subplot(gs[2])
     a1.plot(swr.t, swr.test_input, lw=0.5)
     a1.set_ylabel('test input (V)')
-    a1.set_title(f'Simulated log sine sweep, eq 2.21-2.22: {SWEEP.f0}-{SWEEP.fT} Hz in {SWEEP.T:.0f} s (Fig 2.19)')
+    a1.set_title(f'Simulated log sine sweep, eq 2.21-2.22: {SWEEP.amplitude:g} V, {SWEEP.f0}-{SWEEP.fT} Hz in '
+                 f'{SWEEP.T:.0f} s from t = {SWEEP.t0:g} s (Fig 2.19)', fontsize=10)
     a2.plot(swr.t, swr.signal('V_tacho'), lw=0.5, color='C1')
     a2.set_ylabel('tacho A (V)')
     a2.set_xlabel('time (s)')
-    a3.semilogx(sg.f, 20 * np.log10(sg.gain / sg.low_gain()), label='from the sweep (envelope ratio)')
+    plt.setp(a1.get_xticklabels(), visible=False)
+    # the instantaneous frequency along the top axis, so time and frequency can be read together
+    top = a1.secondary_xaxis('top', functions=(lambda t: SWEEP.f0 * SWEEP.beta ** (np.asarray(t) - SWEEP.t0),
+                                               lambda fr: SWEEP.t0 + np.log(np.maximum(fr, 1e-9) / SWEEP.f0)
+                                               / np.log(SWEEP.beta)))
+    top.set_xticks([0.2, 0.5, 1, 2, 5])
+    top.set_xticklabels(['0.2', '0.5', '1', '2', '5 Hz'], fontsize=8)
+    a3.semilogx(sg.f, 20 * np.log10(sg.gain / sg.low_gain()), label='from the sweep (output / input envelopes)')
     vf = vel.f
     a3.semilogx(vf, 20 * np.log10(np.abs(vel.closed) / vel.dc_gain), '--', label='model closed loop')
     a3.axvline(s['antiresonance_hz'], color='C3', ls=':', label=f"anti-resonance {s['antiresonance_hz']:.2f} Hz (C00: ~1)")
     a3.axvline(s['resonance_hz'], color='C4', ls=':', label=f"resonance pole {s['resonance_hz']:.2f} Hz (C00: ~1.2)")
     a3.set_xlim(SWEEP.f0, SWEEP.fT)
     a3.set_ylim(-30, 10)
+    ticks = [0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5]
+    a3.set_xticks(ticks)
+    a3.set_xticklabels([f'{v:g}' for v in ticks])
+    a3.xaxis.set_minor_formatter(plt.NullFormatter())
     a3.set_xlabel('frequency (Hz)')
-    a3.set_ylabel('gain (dB)')
+    a3.set_ylabel('tacho A / test input (dB re its\nlow-frequency value)')
     a3.grid(True, which='both', alpha=0.3)
-    a3.legend(fontsize=7)
+    a3.legend(fontsize=7, loc='lower left')
     files.append(plots.save(fig, out / 'sine_sweep.png'))
 
     for key, title, fname, scale_note in (
@@ -233,7 +252,7 @@ def _plots(res: dict, out: Path) -> list[Path]:
         axs[0].set_ylabel('tacho A (V)')
         axs[0].set_title(title, fontsize=9)
         axs[1].plot(r.t, r.signal('V_cmd'), color='C2')
-        axs[1].set_ylabel('cmd A (V)')
+        axs[1].set_ylabel('current command\nV_cmd (V)')
         axs[2].plot(r.t, r.signal('I_a'), color='C3')
         axs[2].set_ylabel('motor current (A)')
         axs[2].set_xlabel('time (s)')
@@ -242,31 +261,67 @@ def _plots(res: dict, out: Path) -> list[Path]:
         files.append(plots.save(fig, out / fname))
 
     st, sl = res['step'], res['step_linear']
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(8.5, 4.8))
+    band = STEP_DEG * SETTLING_BAND_PCT / 100
+    ax.axhspan(STEP_DEG - band, STEP_DEG + band, color='C2', alpha=0.18, label=f'+-{SETTLING_BAND_PCT:g} % settling band')
     ax.plot(st.t, np.degrees(st.signal('theta_c')), label='nonlinear model (friction, quantization)')
     ax.plot(sl.t, np.degrees(sl.signal('theta_c')), '--', label='linear model')
-    ax.axhline(STEP_DEG, color='k', lw=0.6)
-    ax.axhspan(STEP_DEG * (1 - SETTLING_BAND_PCT / 100), STEP_DEG * (1 + SETTLING_BAND_PCT / 100), alpha=0.15)
+    ax.plot([0, 1.0, 1.0, st.t[-1]], [0, 0, STEP_DEG, STEP_DEG], color='k', lw=0.8,
+            label=f'reference: {STEP_DEG:g} deg step at t = 1 s')
+    th = np.degrees(st.signal('theta_c'))
+    i_pk = int(np.argmax(th))
+    ax.plot(st.t[i_pk], th[i_pk], 'v', color='C0', ms=8)
+    ax.annotate(f"overshoot {s['position_step_overshoot_pct']:.1f} % (seed 44 %)", (st.t[i_pk], th[i_pk]),
+                textcoords='offset points', xytext=(8, 2), fontsize=8)
+    t_set = 1.0 + s['position_step_settling_s']
+    if math.isfinite(t_set):
+        y_set = float(np.interp(t_set, st.t, th))
+        ax.axvline(t_set, color='C2', ls=':', lw=1.0)
+        ax.plot(t_set, y_set, 'o', color='C2', ms=7)
+        ax.annotate(f"settled at {t_set:.1f} s ({s['position_step_settling_s']:.1f} s after the step; seed 64 s)",
+                    (t_set, y_set), textcoords='offset points', xytext=(10, 14), fontsize=8)
+    # the band is +-0.01 deg: an inset shows the last exit from it
+    ins = ax.inset_axes([0.3, 0.08, 0.33, 0.42])
+    ins.axhspan(STEP_DEG - band, STEP_DEG + band, color='C2', alpha=0.18)
+    ins.plot(st.t, th, lw=1.0)
+    ins.plot(sl.t, np.degrees(sl.signal('theta_c')), '--', lw=1.0)
+    ins.axhline(STEP_DEG, color='k', lw=0.8)
+    if math.isfinite(t_set):
+        ins.axvline(t_set, color='C2', ls=':', lw=1.0)
+        ins.plot(t_set, y_set, 'o', color='C2', ms=5)
+    ins.set_xlim(max(t_set - 25.0, 0.0) if math.isfinite(t_set) else 40.0, st.t[-1])
+    ins.set_ylim(STEP_DEG - 4 * band, STEP_DEG + 4 * band)
+    ins.set_title('zoom on the settling band (deg)', fontsize=7)
+    ins.tick_params(labelsize=7)
+    ins.grid(True, alpha=0.3)
     ax.set_title(f"Position loop step {STEP_DEG:g} deg (Fig 2.29): overshoot {s['position_step_overshoot_pct']:.1f} % "
                  f"(seed 44 %), settling {s['position_step_settling_s']:.1f} s (seed 64 s)", fontsize=9)
     ax.set_xlabel('time (s)')
-    ax.set_ylabel('dish position (deg)')
+    ax.set_ylabel('dish position theta_c (deg)')
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8, loc='lower right')
     files.append(plots.save(fig, out / 'position_step.png'))
 
     rr = res['ramp']
-    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    a1.plot(rr.t, np.degrees(rr.signal('theta_c')), label='dish')
-    a1.plot(rr.t, np.degrees(Ramp()(rr.t)), '--', label='reference (15 arcsec/s)')
-    a1.set_ylabel('position (deg)')
-    a1.legend()
-    a1.set_title(f"Position loop ramp (Fig 2.30): steady error {s['ramp_tracking_error_arcsec']:.2f} arcsec (seed ~5)")
-    a2.plot(rr.t, (Ramp()(rr.t) - rr.signal('theta_c')) * ARCSEC_PER_RAD, lw=0.6)
-    a2.axhline(-s['encoder_lsb_arcsec'] / 2, color='k', ls=':', label='half an encoder count')
-    a2.set_ylabel('reference - dish (arcsec)')
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8.5, 6.5))
+    rate = np.gradient(rr.signal('theta_c'), rr.t) * ARCSEC_PER_RAD
+    a1.plot(rr.t, rate, lw=0.6, label='dish speed d(theta_c)/dt')
+    a1.axhline(Ramp().rate * ARCSEC_PER_RAD, color='k', ls='--', lw=0.9, label='reference rate 15 arcsec/s')
+    a1.set_ylabel('dish speed (arcsec/s)')
+    a1.set_ylim(0, 30)
+    a1.legend(fontsize=8, loc='upper right')
+    err = (rr.signal('theta_c') - Ramp()(rr.t)) * ARCSEC_PER_RAD       # + : the dish ahead of the reference
+    mean = -s['ramp_tracking_error_mean_arcsec']
+    a1.set_title(f"Position loop ramp (Fig 2.30): the dish runs {mean:.2f} arcsec ahead of the reference "
+                 f"(mean over 300-600 s; seed ~5)", fontsize=9)
+    a2.plot(rr.t, err, lw=0.6, label='tracking error theta_c - theta_ref (+: dish ahead)')
+    a2.axhline(mean, color='C3', lw=1.0, label=f'mean over 300-600 s: {mean:+.2f} arcsec')
+    a2.axhline(s['encoder_lsb_arcsec'] / 2, color='k', ls=':', label=f"half an encoder count "
+                                                                    f"({s['encoder_lsb_arcsec'] / 2:.2f} arcsec)")
+    a2.axvspan(300, 600, color='0.9', zorder=0, label='averaging window (steady state)')
+    a2.set_ylabel('theta_c - theta_ref (arcsec)')
     a2.set_xlabel('time (s)')
-    a2.legend()
+    a2.legend(fontsize=8, loc='lower right')
     for a in (a1, a2):
         a.grid(True, alpha=0.3)
     files.append(plots.save(fig, out / 'position_ramp.png'))

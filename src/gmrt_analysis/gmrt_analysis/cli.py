@@ -85,6 +85,9 @@ def main(argv: list[str] | None = None) -> int:
             except InputError as exc:         # bad input: one line, never a traceback
                 print(f'gmrt {key}: {exc}', file=sys.stderr)
                 return 2
+            except KeyboardInterrupt:         # Ctrl-C: the command stops, one line
+                print(f'gmrt {key}: interrupted', file=sys.stderr)
+                return 130
             except BrokenPipeError:           # `gmrt ... | head`: the reader has what it wanted
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
                 return 141

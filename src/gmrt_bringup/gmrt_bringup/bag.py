@@ -411,3 +411,67 @@ def custom_yaml(obj: Any) -> str:
 
 def custom_json(obj: Any) -> str:
     return json.dumps(obj)
+
+
+def _message(ts, type_name: str, values: dict, t_ns: int, frame: str):
+    """A rosbags message of `type_name` from `values` (missing fields: zero, empty), stamped t_ns."""
+    _, fields = ts.fielddefs[type_name]
+    kw = {}
+    time_cls = ts.types['builtin_interfaces/msg/Time']
+    for name, (node, sub) in fields:
+        if name == 'header':
+            kw[name] = ts.types['std_msgs/msg/Header'](stamp=time_cls(sec=t_ns // 1_000_000_000,
+                                                                      nanosec=t_ns % 1_000_000_000), frame_id=frame)
+        elif name == 'clock':
+            kw[name] = time_cls(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+        elif node.name == 'SEQUENCE':
+            v = values.get(name)
+            kind = sub[0][1][0]
+            kw[name] = (np.asarray(v if v is not None else [], dtype=np.float64) if kind.startswith('float')
+                        else list(v) if v is not None else [])
+        else:
+            kind = sub[0]
+            v = values.get(name)
+            if kind == 'string':
+                kw[name] = '' if v is None else str(v)
+            elif kind == 'bool':
+                kw[name] = bool(v) if v is not None else False
+            elif kind.startswith('float'):
+                kw[name] = float(v) if v is not None else 0.0
+            else:
+                kw[name] = int(v) if v is not None else 0
+    return ts.types[type_name](**kw)
+
+
+def write_graph_bag(path: str | Path, result: dict, sc, storage: str = 'mcap') -> Path:
+    """Write an in-process graph run (:class:`gmrt_sim.graph_runner.GraphRunner` result) as the bag
+    `gmrt up --record` would have written for scenario `sc` (same topics, stamps and custom data).
+
+    The runner is bit-identical to the ROS graph, so such a bag replays bit-identically; tests use it
+    to build bags (also damaged or hostile ones) without starting processes.
+    """
+    from gmrt_common.params import to_flat
+    ts = typestore()
+    custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
+              'version': project_version(),
+              'graph': custom_yaml({'nodes': list(sc.graph.nodes), 'controllers': list(sc.graph.controllers),
+                                    'mode': sc.graph.mode}),
+              'status': custom_yaml({'ended': 'completed', 'sim_time': float(sc.duration)}).strip()}
+    w = BagWriter(path, storage, custom)
+    rows = []
+    for topic, cols in result.items():
+        mtype = MSG_TYPES.get(topic)
+        if mtype is None:
+            continue
+        w.add_topic(topic, mtype)
+        names = [k for k in cols if k != 't']
+        for i, t in enumerate(cols['t']):
+            t_ns = int(round(float(t) * 1e9))
+            rows.append((t_ns, topic, mtype, {k: cols[k][i] for k in names}))
+    if 'plant/state' in result:
+        w.add_topic('/clock', MSG_TYPES['/clock'])
+        rows += [(int(round(float(t) * 1e9)), '/clock', MSG_TYPES['/clock'], {}) for t in result['plant/state']['t']]
+    rows.sort(key=lambda r: r[0])
+    for t_ns, topic, mtype, values in rows:
+        w.write(topic, ts.serialize_cdr(_message(ts, mtype, values, t_ns, sc.params.axis), mtype), t_ns)
+    return w.close()

@@ -15,6 +15,10 @@ Output and exit codes follow ros2cli's where they overlap.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('ros2')   # Ctrl-C before the executable starts: one line, no traceback
+
 import argparse
 import os
 import sys

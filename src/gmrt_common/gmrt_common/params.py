@@ -112,8 +112,22 @@ def load_params(path: str | os.PathLike, cls: type = AxisParams) -> Any:
 
 
 def suggest(key: str, known) -> str:
-    """"; did you mean 'x'?" for the closest of `known` to a misspelled `key`, else ''."""
-    near = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.6)
+    """"; did you mean 'x'?" for the closest of `known` to a misspelled `key`, else ''.
+
+    A dotted key is matched on its last part among the keys of its own group first
+    ('motor.R_mm' -> 'motor.R_m'), then as a whole with a stricter cutoff ('motr.R_m');
+    a new name in a group ('motor.bogus') gets no suggestion.
+    """
+    key, known = str(key), [str(k) for k in known]
+    group, _, leaf = key.rpartition('.')
+    if group:
+        siblings = {k.rpartition('.')[2]: k for k in known if k.rpartition('.')[0] == group}
+        near = difflib.get_close_matches(leaf, list(siblings), n=1, cutoff=0.6)
+        if near:
+            return f"; did you mean '{siblings[near[0]]}'?"
+    near = difflib.get_close_matches(key, known, n=1, cutoff=0.85 if group else 0.6)
+    if not near and not group:          # 'R_m' where 'motor.R_m' is meant (the group left out)
+        near = [k for k in known if k.rpartition('.')[2] == key][:1]
     return f"; did you mean '{near[0]}'?" if near else ''
 
 

@@ -310,6 +310,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
         node = factory()
         if isinstance(node, GraphNode):
             node.check_unknown_parameters()
+            files = ', '.join(GraphNode.params_docs) or 'overrides'
+            node.get_logger().info(f'up: {node.mode}, parameters from {files}; Ctrl-C stops it')
         prof = None
         if os.environ.get('GMRT_PROFILE_DIR'):
             import cProfile

@@ -22,7 +22,8 @@ def quiet_interrupt(name: str) -> None:
 
     def hook(kind, value, tb):
         if issubclass(kind, KeyboardInterrupt):
-            print(f'[{name}] interrupted while starting', file=sys.stderr, flush=True)
+            print(f'[{name}] interrupted while starting' if name not in ('gmrt', 'ros2') else f'{name}: interrupted',
+                  file=sys.stderr, flush=True)
             os._exit(130)
         previous(kind, value, tb)
 

@@ -65,8 +65,8 @@ def load_file(path: str | os.PathLike, what: str = 'YAML file', example: str = '
     try:
         size = path.stat().st_size
         if size > MAX_BYTES:
-            raise YamlFileError(f'{path}: {size / 1e6:.0f} MB is too large for a {what} '
-                                f'(at most {MAX_BYTES / 1e6:.0f} MB); is it the right file?{see}')
+            raise YamlFileError(f'{path}: {size / 2**20:.0f} MiB is too large for a {what} '
+                                f'(at most {MAX_BYTES / 2**20:.0f} MiB); is it the right file?{see}')
         data = path.read_bytes()
     except PermissionError:
         raise YamlFileError(f'{path}: permission denied reading the {what}; check its permissions (chmod u+r)') \

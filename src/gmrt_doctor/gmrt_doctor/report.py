@@ -124,6 +124,44 @@ def _png(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode('ascii')
 
 
+def _unit(name: str) -> str:
+    from .recording import UNITS
+    return UNITS.get(name, '1')
+
+
+def _mismatch_start(windows: list[dict]) -> dict | None:
+    """The located window where the mismatch starts: the earliest of those carrying a tenth or more of the
+    strongest one's energy (a faint early flicker does not count)."""
+    if not windows:
+        return None
+    top = max(w['energy_share'] for w in windows)
+    return min((w for w in windows if w['energy_share'] >= 0.1 * top), key=lambda w: w['t0'])
+
+
+def _symlog_ticks(ax, peak: float, linthresh: float = 3.0) -> None:
+    """symlog y axis with a few plain-number ticks (0 and up to three decades, or 0, +-3, +-10 for a small peak):
+    no overlapping labels."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    ax.set_yscale('symlog', linthresh=linthresh)
+    top = max(float(peak), linthresh * 1.5)
+    decades = [10.0 ** k for k in range(1, int(math.floor(math.log10(top))) + 1)]
+    pos = decades[-3:] if top >= 30 else [linthresh] + decades
+    ticks = sorted({0.0, *pos, *(-v for v in pos)})
+    ax.yaxis.set_major_locator(FixedLocator(ticks))
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f'{v:g}'))
+    ax.tick_params(axis='y', labelsize=7)
+
+
+def _plain_log_ticks(ax) -> None:
+    """Log axes labelled at the decades only, as plain numbers on x (no crowded minor labels)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    ax.xaxis.set_major_locator(LogLocator(base=10))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f'{v:g}'))
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_minor_formatter(NullFormatter())
+
+
 def _figures(d: Diagnosis) -> dict[str, str]:
     from gmrt_analysis.plots import plt
     rec, obj = d.recording, d.objective
@@ -132,7 +170,7 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     rho0 = d.plot['rho']
     best = d.best or next((h for h in d.hypotheses if h.status == 'fitted' and h.fit is not None), None)
     # 1. residual / noise floor over time, flagged windows shaded
-    fig, axes = plt.subplots(len(names), 1, figsize=(10, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(names), 1, figsize=(10, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
     for ax, n in zip(axes[:, 0], names):
         t = rec.times(n)
         ax.plot(t, rho0[n], lw=0.5, color='C3', label='nominal model')
@@ -142,8 +180,8 @@ def _figures(d: Diagnosis) -> dict[str, str]:
         for w in d.located['windows']:
             if w['signal'] == n:
                 ax.axvspan(w['t0'], w['t1'], color='C1', alpha=0.15)
-        ax.set_ylabel(f'{n}\n(resid / floor)')
-        ax.set_yscale('symlog', linthresh=3)
+        ax.set_ylabel(f'{n}:\nresidual / floor', fontsize=8)
+        _symlog_ticks(ax, np.abs(rho0[n]).max() if np.size(rho0[n]) else 1.0)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc='upper right', fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel('time (s)')
@@ -151,9 +189,13 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     figs['residual_time'] = _png(fig)
     # 2. residual spectra
     spec_names = [n for n in names if n in d.plot['spectra']]
-    fig, axes = plt.subplots(1, len(spec_names), figsize=(4.2 * len(spec_names), 3.4), squeeze=False)
+    ncol = min(2, max(len(spec_names), 1))
+    nrow = max(1, math.ceil(len(spec_names) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.4 * nrow), squeeze=False)
+    for ax in axes.flat[len(spec_names):]:
+        ax.set_visible(False)
     from scipy import signal as sps
-    for ax, n in zip(axes[0], spec_names):
+    for ax, n in zip(axes.flat, spec_names):
         s = d.plot['spectra'][n]
         tiny = max(s['floor'], 1e-300) * 1e-6
         ax.loglog(s['f'][1:], np.maximum(s['psd'][1:], tiny), color='C3', lw=0.8, label='nominal')
@@ -165,11 +207,12 @@ def _figures(d: Diagnosis) -> dict[str, str]:
             f, P = sps.welch(r, fs=fs, nperseg=max(nper, 8))
             ax.loglog(f[1:], np.maximum(P[1:], tiny), color='C0', lw=0.8, label=f'with {best.effect}')
         ax.axhline(s['floor'], color='k', ls='--', lw=0.8, label='noise floor')
-        ax.set_title(n, fontsize=9)
+        ax.set_title(f'{n}: residual spectrum', fontsize=10)
         ax.set_xlabel('frequency (Hz)')
+        ax.set_ylabel(f'residual PSD ({_unit(n)}^2/Hz)')
+        _plain_log_ticks(ax)
         ax.grid(alpha=0.3, which='both')
-    axes[0, 0].set_ylabel('residual PSD (unit^2/Hz)')
-    axes[0, 0].legend(fontsize=7)
+        ax.legend(fontsize=7)
     figs['spectra'] = _png(fig)
     # 3. frequency-response ratio
     fr = {n: v for n, v in d.plot['freq_response'].items() if v and len(v.get('f', []))}
@@ -191,7 +234,7 @@ def _figures(d: Diagnosis) -> dict[str, str]:
     # 4. before/after overlays: the whole record and a zoom on the worst window
     if best is not None and best.fit is not None and best.fit.pred is not None:
         pb = best.fit.pred
-        win = d.located['windows'][0] if d.located['windows'] else None
+        win = _mismatch_start(d.located['windows'])
         fig, axes = plt.subplots(len(names), 2, figsize=(11, 1.9 * len(names) + 0.6), squeeze=False,
                                  gridspec_kw={'width_ratios': [2, 1]})
         for i, n in enumerate(names):
@@ -201,24 +244,27 @@ def _figures(d: Diagnosis) -> dict[str, str]:
             y1 = pb.measured_like([n])[n] if n != 'encoder' else obj.encoder(pb)
             for j, ax in enumerate(axes[i]):
                 if j == 1:
-                    if win is not None:
-                        c = 0.5 * (win['t0'] + win['t1'])
-                        half = max(0.5 * (win['t1'] - win['t0']), 0.5)
-                        sel = (t >= c - min(half, 3.0)) & (t <= c + min(half, 3.0))
+                    if win is not None:     # from a little before the mismatch starts, for up to 5 s
+                        sel = (t >= win['t0'] - 1.0) & (t <= win['t0'] + min(max(win['t1'] - win['t0'], 2.0), 4.0))
                     else:
                         sel = t <= t[0] + 5.0
                     if sel.sum() < 3:
                         sel = np.ones(t.size, bool)
                 else:
                     sel = np.ones(t.size, bool)
-                ax.plot(t[sel], y[sel], color='k', lw=0.7, label='recording')
-                ax.plot(t[sel], y0[sel], color='C3', lw=0.7, ls='--', label='nominal model')
-                ax.plot(t[sel], y1[sel], color='C0', lw=0.7, label=f'with {best.effect}')
+                k = 1.0 / ARCSEC if n == 'encoder' else 1.0      # the encoder in arcsec, as an engineer reads it
+                ax.plot(t[sel], k * y[sel], color='k', lw=0.7, label='recording')
+                ax.plot(t[sel], k * y0[sel], color='C3', lw=0.7, ls='--', label='nominal model')
+                ax.plot(t[sel], k * y1[sel], color='C0', lw=0.7, label=f'with {best.effect}')
                 ax.grid(alpha=0.3)
-            axes[i, 0].set_ylabel(n)
+            axes[i, 0].set_ylabel(f"{n} ({'arcsec' if n == 'encoder' else _unit(n)})")
         axes[0, 0].legend(fontsize=7, ncol=3)
         axes[0, 0].set_title('Before / after: the whole recording')
-        axes[0, 1].set_title('zoom on the strongest window')
+        axes[0, 1].set_title(f"zoom where the mismatch starts ({win['signal']}, t = {win['t0']:.2f} s)"
+                             if win is not None else 'zoom on the first 5 s', fontsize=9)
+        if win is not None:
+            for ax in axes[:, 0]:
+                ax.axvline(win['t0'], color='C1', lw=0.8, ls=':')
         axes[-1, 0].set_xlabel('time (s)')
         axes[-1, 1].set_xlabel('time (s)')
         figs['overlay'] = _png(fig)

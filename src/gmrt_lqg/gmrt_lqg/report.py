@@ -111,33 +111,56 @@ def report_chapter3(out_dir, config: str | None = None) -> dict:
     files = []
     # --- LQR, Fig 3.2-3.3
     lr = r['lqr_response']
-    fig, ax = _fig('LQR: motor current (Fig 3.2), 0.4167 deg initial offset', 't (s)', 'I_a (A)')
+    fig, ax = _fig('LQR: motor current (Fig 3.2), 0.4167 deg initial offset', 't (s)', 'motor current I_a (A)')
     ax.plot(lr['t'], lr['I_a'])
     ax.axhline(-80, color='r', ls='--', lw=0.8, label='80 A limit')
     ax.axhline(80, color='r', ls='--', lw=0.8)
     ax.legend()
     files.append(_save(fig, out, 'lqr_current.png'))
-    fig, ax = _fig('LQR: dish position (Fig 3.3)', 't (s)', 'theta_c (deg)')
+    fig, ax = _fig('LQR: dish position (Fig 3.3), regulated from 0.4167 deg to 0', 't (s)', 'dish position theta_c (deg)')
     ax.plot(lr['t'], np.degrees(lr['theta_c']))
     files.append(_save(fig, out, 'lqr_position.png'))
     # --- LQTR, Fig 3.5-3.8
     td, p2 = r['tracker'], r['p_lqtr']
     tr = tracker_response(td, p2.lqg.ramp_rate)
-    fig, ax = _fig('LQTR: motor current (Fig 3.5), 15 arcsec/s ramp from rest', 't (s)', 'I_a (A)')
-    ax.plot(tr['t'], tr['I_a'])
-    files.append(_save(fig, out, 'lqtr_current.png'))
-    fig, ax = _fig('LQTR: dish position (Fig 3.6)', 't (s)', 'arcsec')
-    ax.plot(tr['t'], tr['theta_c'] * ARCSEC, label='theta_c')
-    ax.plot(tr['t'], tr['theta_ref'] * ARCSEC, '--', label='theta_ref')
-    ax2 = ax.twinx()
-    ax2.plot(tr['t'], (tr['theta_ref'] - tr['theta_c']) * ARCSEC, 'r', lw=0.8, label='error')
-    ax2.set_ylabel('error (arcsec)', color='r')
-    ax.legend(loc='upper left')
-    files.append(_save(fig, out, 'lqtr_position.png'))
-    fig, ax = _fig('LQTR: dish velocity (Fig 3.7)', 't (s)', 'omega_c (arcsec/s)')
-    ax.plot(tr['t'], tr['omega_c'] * ARCSEC)
-    files.append(_save(fig, out, 'lqtr_velocity.png'))
     import matplotlib.pyplot as plt
+
+    def start_and_whole(title: str, y, ylabel: str, name: str, t_zoom: float = 2.0) -> None:
+        """Everything happens in the first second of the 100 s run: the start zoomed, the whole run beside it."""
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={'width_ratios': [1.3, 1]})
+        sel = tr['t'] <= t_zoom
+        a1.plot(tr['t'][sel], y[sel])
+        a1.set_title(f'{title}: the first {t_zoom:g} s', fontsize=10)
+        a2.plot(tr['t'], y)
+        a2.set_title(f'the whole {tr["t"][-1]:.0f} s run', fontsize=10)
+        a1.set_ylabel(ylabel)
+        for a in (a1, a2):
+            a.set_xlabel('t (s)')
+            a.grid(True, alpha=0.4)
+        files.append(_save(fig, out, name))
+
+    start_and_whole('LQTR: motor current (Fig 3.5), 15 arcsec/s ramp from rest', tr['I_a'],
+                    'motor current I_a (A)', 'lqtr_current.png')
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    sel = tr['t'] <= 2.0
+    a1.plot(tr['t'][sel], tr['theta_c'][sel] * ARCSEC, label='dish theta_c')
+    a1.plot(tr['t'][sel], tr['theta_ref'][sel] * ARCSEC, '--', label='reference theta_ref (15 arcsec/s)')
+    a1.set_title('LQTR: dish position (Fig 3.6): the first 2 s', fontsize=10)
+    a1.set_ylabel('position (arcsec)')
+    a1.legend(fontsize=8, loc='upper left')
+    err = (tr['theta_ref'] - tr['theta_c']) * ARCSEC
+    sel = tr['t'] <= 10.0
+    late = np.abs(err[tr['t'] >= 5.0]).max() if np.any(tr['t'] >= 5.0) else float('nan')
+    a2.plot(tr['t'][sel], err[sel], 'r', lw=0.9, label='error theta_ref - theta_c (+: dish behind)')
+    a2.set_title(f'tracking error, first 10 s (after 5 s: |error| < {late:.1e} arcsec)', fontsize=10)
+    a2.set_ylabel('theta_ref - theta_c (arcsec)')
+    a2.legend(fontsize=8, loc='upper right')
+    for a in (a1, a2):
+        a.set_xlabel('t (s)')
+        a.grid(True, alpha=0.4)
+    files.append(_save(fig, out, 'lqtr_position.png'))
+    start_and_whole('LQTR: dish velocity (Fig 3.7)', tr['omega_c'] * ARCSEC, 'dish speed omega_c (arcsec/s)',
+                    'lqtr_velocity.png')
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     f = frequency_grid(None, 1e-2, 1e2, 800)
     A12, B12 = tracker_closed_loop(td)
@@ -150,21 +173,28 @@ def report_chapter3(out_dir, config: str | None = None) -> dict:
     for H, lab in ((H_prog, "program's bode: u -> theta_c + u (d = 1)"), (H_ref, 'theta_ref -> theta_c')):
         a1.semilogx(f, 20 * np.log10(np.abs(H)), label=lab)
         a2.semilogx(f, np.degrees(np.unwrap(np.angle(H))), label=lab)
+    a1.axhline(-3, color='k', lw=0.6, ls=':')
     a1.set_title('LQTR: Bode (Fig 3.8)')
-    a1.set_ylabel('dB')
-    a2.set_ylabel('deg')
-    a2.set_xlabel('Hz')
+    a1.set_ylabel('magnitude (dB re 1)')
+    a2.set_ylabel('phase (deg)')
+    a2.set_xlabel('frequency (Hz)')
     a1.legend(fontsize=8)
     for a in (a1, a2):
         a.grid(True, which='both', alpha=0.4)
     files.append(_save(fig, out, 'lqtr_bode.png'))
     # --- estimator errors, Fig 3.11 / Table 3.1
     ee = r['estimator_errors']
-    fig, ax = _fig('Tracker with estimator: x - x_e (third program, lsim ZOH at 0.1 s)', 't (s)', '|error|')
+    fig, ax = _fig('Tracker with estimator: |x - x_e| (third program, lsim ZOH at 0.1 s; Table 3.1)', 't (s)',
+                   '|x - x_e| (rad, or V for z and w)')
+    # theta_c and theta_uc differ by 0.6 %: drawn with markers and dashes so both show
+    styles = {0: dict(), 2: dict(), 4: dict(lw=5, alpha=0.45), 6: dict(ls='--', marker='o', markevery=0.08, ms=4),
+              8: dict(), 9: dict(ls='-.')}
     for i, lab in ((0, 'theta_m (rad)'), (2, 'theta_g (rad)'), (4, 'theta_c (rad)'), (6, 'theta_uc (rad)'),
-                   (8, 'z (V)'), (9, 'w (A)')):
-        ax.semilogy(ee['t'][1:], np.abs(ee['error'][1:, i]) + 1e-300, label=lab)
-    ax.legend(fontsize=8)
+                   (8, 'z = x9 (V)'), (9, 'w = x10 (V)')):
+        end = abs(ee['error'][-1, i])
+        ax.semilogy(ee['t'][1:], np.abs(ee['error'][1:, i]) + 1e-300, label=f'{lab}: {end:.4g} at the end',
+                    **styles[i])
+    ax.legend(fontsize=7, loc='lower right')
     files.append(_save(fig, out, 'estimator_errors.png'))
     # --- tracker step, Fig 3.12: the sampled LQG on the linear analog model
     from gmrt_lqg.analysis import analog_plant, closed_loop_matrices, design_plant

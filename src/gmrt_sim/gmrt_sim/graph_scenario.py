@@ -170,7 +170,8 @@ def load_scenario(path: str | Path) -> GraphScenario:
 
 def _unknown(source: str, where: str, extra, known) -> ScenarioError:
     """One line per unknown key with the closest allowed one (as the parameter files do)."""
-    items = [f"unknown key '{where}{k}'" + (suggest(str(k), known) or f"; allowed: {', '.join(sorted(known))}")
+    items = [f"unknown key '{where}{k}'" + (suggest(str(k), known).replace("'", f"'{where}", 1)
+                                            or f"; allowed: {', '.join(sorted(known))}")
              for k in sorted(extra, key=str)]
     return ScenarioError(f'{source}: ' + '; '.join(items))
 
