@@ -19,7 +19,7 @@ import numpy as np
 __all__ = ['main', 'PLOTS']
 
 PLOTS = (
-    ('plant/state', 'theta_c', 'dish angle theta_c', 'rad'),
+    ('plant/state', 'theta_c', 'dish angle theta_c', 'rad'),   # drawn in deg
     ('plant/state', 'omega_m', 'motor speed omega_m', 'rad/s'),
     ('plant/state', 'current', 'armature current', 'A'),
     ('drive/state', 'v_cmd', 'current command', 'V'),
@@ -38,6 +38,65 @@ def _pointing_error(res: dict):
     return t, th - np.asarray(ref['position'], float)
 
 
+def _label(which: str, path: str, run: dict) -> str:
+    """'A: out/step (position_loop)': the bag and the controller that drove it."""
+    ad = run.get('drive/applied_demand')
+    who = sorted({str(c) for c in ad['controller']}) if ad is not None and len(ad['t']) else []
+    return f'{which}: {path}' + (f' ({", ".join(who)})' if who else '')
+
+
+def _plot(a: dict, b: dict, la: str, lb: str, path: Path, plt) -> None:
+    """Each key signal of both runs over each other, their difference beside; interlock trips marked."""
+    from gmrt_plant.interlocks import LATCHED
+    panels = [p for p in PLOTS if p[0] in a and p[0] in b]
+    # a signal that is zero in both runs (no wind) says nothing: left out
+    panels = [p for p in panels if np.any(np.asarray(a[p[0]][p[1]], float)) or np.any(np.asarray(b[p[0]][p[1]], float))]
+    pa, pb = _pointing_error(a), _pointing_error(b)
+    if pa is not None and pb is not None:
+        panels.append(('_err', '', 'pointing error theta_c - theta_ref (+: dish ahead)', 'arcsec'))
+    fig, axes = plt.subplots(len(panels), 2, figsize=(13, 2.3 * len(panels) + 0.6), squeeze=False, sharex='col',
+                             gridspec_kw={'width_ratios': [3, 1.4]})
+    trips = []
+    for run, color in ((a, 'C0'), (b, 'C1')):
+        st = run.get('plant/state')
+        if st is not None and 'interlock' in st:
+            on = np.nonzero(np.asarray(st['interlock'], np.int64) & LATCHED)[0]
+            if on.size:
+                trips.append((float(st['t'][on[0]]), color))
+    for row, (topic, field, title, unit) in zip(axes, panels):
+        scale = 1.0
+        if topic == '_err':
+            (ta, va), (tb, vb) = pa, pb
+            scale = 180.0 / np.pi * 3600.0
+        else:
+            ta, va = a[topic]['t'], np.asarray(a[topic][field], float)
+            tb, vb = b[topic]['t'], np.asarray(b[topic][field], float)
+            if unit == 'rad':
+                scale, unit = 180.0 / np.pi, 'deg'
+        row[0].plot(ta, scale * va, label=la, lw=1.0)
+        row[0].plot(tb, scale * vb, label=lb, lw=1.0, ls='--')
+        row[0].set_ylabel(unit)
+        row[0].set_title(title, fontsize=9)
+        common, ia, ib = np.intersect1d(np.round(np.asarray(ta) * 1e9).astype(np.int64),
+                                        np.round(np.asarray(tb) * 1e9).astype(np.int64), return_indices=True)
+        if common.size:
+            row[1].plot(common / 1e9, scale * (vb[ib] - va[ia]), lw=0.8, color='C3')
+        row[1].set_title(f'B - A ({unit})', fontsize=9)
+        for t_trip, color in trips:
+            for ax in row:
+                ax.axvline(t_trip, color=color, lw=1.0, ls=':')
+        for ax in row:
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc='best')
+    if trips:
+        axes[0, 0].set_title(axes[0, 0].get_title() + '   (dotted: interlock trip)', fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel('sim time (s)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt compare', description=__doc__.split('\n\n')[0],
                                  epilog='exit status: 0 compared, 1 a safety interlock tripped in either run, '
@@ -49,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from gmrt_bringup.bag import BagError, read_bag
     from gmrt_bringup.bag_inputs import has_trip, safety_lines
-    from gmrt_bringup.replay import SIGNALS, compare_results, format_rows
+    from gmrt_bringup.replay import SIGNALS, compare_results, format_figures, format_rows, key_figures
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -70,52 +129,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f'gmrt compare: {args.bag_a} and {args.bag_b} share no signal at common times '
               f'(topics A: {", ".join(sorted(a)) or "none"}; B: {", ".join(sorted(b)) or "none"})', file=sys.stderr)
         return 2
-    for name, res in (('a', a), ('b', b)):
-        pe = _pointing_error(res)
-        if pe is not None:
-            res.setdefault('_derived', {})['pointing_error_rms'] = float(np.sqrt(np.mean(pe[1] ** 2)))
+    figs = {'A': key_figures(a), 'B': key_figures(b)}
     print(f'A = {args.bag_a}\nB = {args.bag_b}')
     print(format_rows(rows))
-    for key in ('pointing_error_rms',):
-        va, vb = a.get('_derived', {}).get(key), b.get('_derived', {}).get(key)
-        if va is not None and vb is not None:
-            print(f'pointing error RMS (theta_c - theta_ref): A {va:.4g} rad ({va * 206264.8:.3g} arcsec), '
-                  f'B {vb:.4g} rad ({vb * 206264.8:.3g} arcsec)')
+    table = format_figures(figs)
+    if table:
+        print('\n' + table)
     safety = safety_lines(a, 'A') + safety_lines(b, 'B')
     for line in safety:
         print(f'safety: {line}')
-    panels = [p for p in PLOTS if p[0] in a and p[0] in b] + [('_err', '', 'pointing error theta_c - theta_ref', 'rad')]
-    fig, axes = plt.subplots(len(panels), 2, figsize=(13, 2.3 * len(panels)), squeeze=False,
-                             gridspec_kw={'width_ratios': [3, 1.4]})
-    for row, (topic, field, title, unit) in zip(axes, panels):
-        if topic == '_err':
-            pa, pb = _pointing_error(a), _pointing_error(b)
-            if pa is None or pb is None:
-                row[0].set_visible(False)
-                row[1].set_visible(False)
-                continue
-            (ta, va), (tb, vb) = pa, pb
-        else:
-            ta, va = a[topic]['t'], np.asarray(a[topic][field], float)
-            tb, vb = b[topic]['t'], np.asarray(b[topic][field], float)
-        row[0].plot(ta, va, label='A', lw=1.0)
-        row[0].plot(tb, vb, label='B', lw=1.0, ls='--')
-        row[0].set_ylabel(unit)
-        row[0].set_title(title, fontsize=9)
-        row[0].legend(fontsize=7, loc='upper right')
-        common, ia, ib = np.intersect1d(np.round(np.asarray(ta) * 1e9).astype(np.int64),
-                                        np.round(np.asarray(tb) * 1e9).astype(np.int64), return_indices=True)
-        if common.size:
-            row[1].plot(common / 1e9, vb[ib] - va[ia], lw=0.8, color='C3')
-        row[1].set_title('B - A', fontsize=9)
-    for ax in axes[-1]:
-        ax.set_xlabel('sim time (s)')
-    fig.tight_layout()
-    fig.savefig(out / 'compare.png', dpi=110)
+    _plot(a, b, _label('A', args.bag_a, a), _label('B', args.bag_b, b), out / 'compare.png', plt)
     (out / 'compare.json').write_text(json.dumps({'a': args.bag_a, 'b': args.bag_b, 'signals': rows,
-                                                  'safety': safety,
-                                                  'derived': {'a': a.get('_derived', {}),
-                                                              'b': b.get('_derived', {})}}, indent=2))
+                                                  'safety': safety, 'figures': figs}, indent=2))
     print(f'plots: {out / "compare.png"}; numbers: {out / "compare.json"}')
     return 1 if has_trip(a) or has_trip(b) else 0
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from gmrt_bringup.bag_inputs import recorded_inputs
 
-__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay', 'not_recorded']
+__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay', 'not_recorded', 'key_figures']
 
 #: (topic, field, unit) compared by replay and compare
 SIGNALS = (
@@ -108,6 +108,40 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
     return rec, sim, compare_results(rec, sim), sc
 
 
+ARCSEC_PER_RAD = 180.0 / np.pi * 3600.0
+
+
+def key_figures(run: dict) -> dict:
+    """What a servo engineer asks of a run: pointing error theta_c - theta_ref (RMS and peak, arcsec, on the
+    reference ticks) and the peak armature current (A)."""
+    out = {}
+    ref, st = run.get('command/reference'), run.get('plant/state')
+    if ref is not None and st is not None and len(ref['t']) and len(st['t']):
+        t = np.asarray(ref['t'], float)
+        inside = (t >= st['t'][0]) & (t <= st['t'][-1])
+        e = (np.interp(t[inside], st['t'], np.asarray(st['theta_c'], float))
+             - np.asarray(ref['position'], float)[inside]) * ARCSEC_PER_RAD
+        e = e[np.isfinite(e)]
+        if e.size:
+            out['pointing_error_rms_arcsec'] = float(np.sqrt(np.mean(e ** 2)))
+            out['pointing_error_peak_arcsec'] = float(np.abs(e).max())
+    if st is not None and len(st['t']):
+        out['peak_current_A'] = float(np.nanmax(np.abs(np.asarray(st['current'], float))))
+    return out
+
+
+def format_figures(figs: dict[str, dict]) -> str:
+    """'pointing error RMS ...' lines, one per figure, a column per run."""
+    names = {'pointing_error_rms_arcsec': 'pointing error theta_c - theta_ref, RMS (arcsec)',
+             'pointing_error_peak_arcsec': 'pointing error, peak (arcsec)', 'peak_current_A': 'peak armature current (A)'}
+    runs = list(figs)
+    lines = [f'{"":50s}' + ''.join(f'{r:>16s}' for r in runs)]
+    for key, label in names.items():
+        if all(key in figs[r] for r in runs):
+            lines.append(f'{label:50s}' + ''.join(f'{figs[r][key]:16.4g}' for r in runs))
+    return '\n'.join(lines) if len(lines) > 1 else ''
+
+
 def not_recorded(rec: dict, sim: dict, signals=SIGNALS) -> list[str]:
     """'topic.field' of the signals the re-simulation has and the recording lacks."""
     return [f'{t}.{f}' for t, f, _ in signals if t in sim and f in sim[t] and (t not in rec or f not in rec[t])]
@@ -141,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     print('\nre-simulation is bit-identical to the recording' if same else
           f'\n{n_diff} of {len(rows)} signals differ' + ('' if args.against else
                                                         ": the bag does not re-simulate with its own set"))
+    table = format_figures({'recording': key_figures(rec), 're-simulation': key_figures(sim)})
+    if table:
+        print('\n' + table)
     safety = safety_lines(rec, 'recording') + safety_lines(sim, 're-simulation')
     for line in safety:
         print(f'safety: {line}')
