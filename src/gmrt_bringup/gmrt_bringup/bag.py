@@ -15,7 +15,6 @@ from __future__ import annotations
 import functools
 import json
 import os
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -187,8 +186,10 @@ class BagWriter:
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists already; choose another bag name')
         self.partial = self.path.with_name(self.path.name + '.partial')
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
+        if self.partial.exists():      # an interrupted recording: recoverable, never overwritten
+            raise FileExistsError(f'{self.partial} exists (an interrupted recording): rebuild it with '
+                                  f'`{recover_command(self.partial)}` or remove it')
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
         self.writer = Writer(self.partial, version=9, storage_plugin=plugin)
         self.custom = dict(custom or {})

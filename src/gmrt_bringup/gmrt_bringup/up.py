@@ -584,9 +584,17 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f'gmrt up: {exc}', file=sys.stderr)
         return 2
-    if args.record and Path(args.record).exists():
-        print(f'gmrt up: {args.record} exists already; choose a new bag name', file=sys.stderr)
-        return 2
+    if args.record:
+        bag = Path(args.record)
+        parent = next((p for p in [bag.parent, *bag.parent.parents] if p.exists()), Path('.'))
+        problem = (f'{bag} exists already; choose a new bag name' if bag.exists() else
+                   f'{bag}.partial exists (an interrupted recording): rebuild it with `gmrt bag recover '
+                   f'{bag}.partial` or remove it' if bag.with_name(bag.name + '.partial').exists() else
+                   f'{parent} is not a directory; give the bag a path in one' if not parent.is_dir() else
+                   f'{parent} is not writable; record the bag elsewhere' if not os.access(parent, os.W_OK) else '')
+        if problem:
+            print(f'gmrt up: --record {problem}', file=sys.stderr)
+            return 2
     return GraphLaunch(sc, args.record, args.storage, args.run_dir, args.verbose).run()
 
 

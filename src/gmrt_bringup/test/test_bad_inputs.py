@@ -137,6 +137,11 @@ CASES = [
          ('--controller must be one of position_loop, lqg, none',)),
     Case('up-bag-exists', 'gmrt up --record onto an existing bag', G + ('up', str(SCEN), '--record', '{bag}'), 2,
          ('{bag}', 'exists already')),
+    Case('up-partial-exists', 'gmrt up --record where an interrupted recording lies (BAG.partial)',
+         G + ('up', str(SCEN), '--record', '{partial_name}'), 2,
+         ('{partial_name}.partial exists (an interrupted recording)', 'gmrt bag recover')),
+    Case('up-record-in-file', 'gmrt up --record under a file', G + ('up', str(SCEN), '--record', '{binary}/bag'), 2,
+         ('{binary} is not a directory',)),
     # -------------------------------------------------------------------------------------------- bags
     Case('replay-missing', 'gmrt replay of a bag that does not exist', G + ('replay', '{missing}'), 2,
          ('{missing}', 'no such bag')),
@@ -374,6 +379,33 @@ def test_replay_against_elevation_reports_the_final_limit_trip(tmp_path):
     assert p.returncode == 1, p.stdout + p.stderr
     assert 'note: the run starts at 0 deg, outside the axis travel [15, 110] deg (limits.travel_min' in p.stdout
     assert re.search(r'safety: re-simulation: final limit LOW tripped .* at t = 0\.5\d\d s', p.stdout), p.stdout
+
+
+def test_compare_reports_a_trip_and_fails(tmp_path):
+    """Two runs of one downward velocity step, on azimuth and on elevation (start at 0 deg, below its travel):
+    compare names the trip of run B with its time and fails; the figure and numbers are written."""
+    from gmrt_bringup.bag import write_graph_bag
+    from gmrt_common.params import load_params
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import load_scenario
+    sc = load_scenario(SCEN).with_(duration=1.0, test_input={'kind': 'velocity_step', 'amplitude': -1.0,
+                                                              't0': 0.5})
+    write_graph_bag(tmp_path / 'az', GraphRunner(sc).run(), sc)
+    el = sc.with_(params=load_params(CONFIG / 'elevation.yaml'))
+    write_graph_bag(tmp_path / 'el', GraphRunner(el).run(), el)
+    rc, out, err = run_gmrt(['compare', str(tmp_path / 'az'), str(tmp_path / 'el'), '--out', str(tmp_path / 'cmp')])
+    assert rc == 1, out + err
+    assert re.search(r'safety: B: final limit LOW tripped .* at t = 0\.5\d\d s', out), out
+    assert 'safety: A' not in out
+    assert (tmp_path / 'cmp' / 'compare.png').stat().st_size > 10000 and (tmp_path / 'cmp' / 'compare.json').exists()
+
+
+def test_a_dead_node_is_named_with_why():
+    from gmrt_bringup.up import exit_reason
+    assert exit_reason(-9).startswith('killed from outside gmrt up (kill -9), or by the kernel when memory ran out')
+    assert 'SIGKILL, exit status -9' in exit_reason(-9)
+    assert exit_reason(2) == 'refused its configuration [exit status 2]'
+    assert 'segmentation fault' in exit_reason(-11)
 
 
 def _loading(pid: int) -> bool:
