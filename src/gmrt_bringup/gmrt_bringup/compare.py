@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from gmrt_bringup.bag import BagError, read_bag
     from gmrt_bringup.bag_inputs import has_trip, safety_lines
-    from gmrt_bringup.replay import SIGNALS, compare_results, format_figures, format_rows, key_figures
+    from gmrt_bringup.replay import SIGNALS, compare_results, format_figures, format_rows, key_figures, row_notes
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -132,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     figs = {'A': key_figures(a), 'B': key_figures(b)}
     print(f'A = {args.bag_a}\nB = {args.bag_b}')
     print(format_rows(rows))
+    for n in row_notes(rows):
+        print(f'note: {n}')
     table = format_figures(figs)
     if table:
         print('\n' + table)

@@ -35,38 +35,86 @@ SIGNALS = (
 )
 
 
-def _as_float(a) -> np.ndarray | None:
+def _as_float(a) -> tuple[np.ndarray | None, np.ndarray]:
+    """(values as floats, mask of the rows that have them): ragged or non-numeric rows (a hostile or broken
+    message) are masked out instead of failing the whole signal."""
     try:
-        return np.asarray(a, dtype=float)
+        v = np.asarray(a, dtype=float)
+        return v, np.ones(len(v), bool)
     except (TypeError, ValueError):
-        return None
+        pass
+    rows = []
+    for x in a:
+        try:
+            rows.append(np.asarray(x, dtype=float))
+        except (TypeError, ValueError):
+            rows.append(None)
+    shapes = [r.shape for r in rows if r is not None]
+    if not shapes:
+        return None, np.zeros(len(rows), bool)
+    common = max(set(shapes), key=shapes.count)
+    ok = np.array([r is not None and r.shape == common for r in rows])
+    out = np.full((len(rows),) + common, np.nan)
+    for i, r in enumerate(rows):
+        if ok[i]:
+            out[i] = r
+    return out, ok
 
 
 def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
-    """Per-signal differences of two {topic: {field: array}} results, on the times they share."""
+    """Per-signal differences of two {topic: {field: array}} results, on the times they share.
+
+    NaN equals NaN (both sides); a NaN on one side is a difference. Rows of the wrong shape (a message
+    of another length) are left out and counted in 'malformed'; of several messages with one stamp the
+    first is compared and the others counted in 'duplicates'.
+    """
     rows = []
     for topic, field, unit in signals:
         if topic not in a or topic not in b or field not in a[topic] or field not in b[topic]:
             continue
-        ta, tb = np.asarray(a[topic]['t']), np.asarray(b[topic]['t'])
-        common, ia, ib = np.intersect1d(np.round(ta * 1e9).astype(np.int64), np.round(tb * 1e9).astype(np.int64),
-                                        return_indices=True)
-        if not common.size:
-            continue
-        va, vb = _as_float(a[topic][field]), _as_float(b[topic][field])
+        va, oka = _as_float(a[topic][field])
+        vb, okb = _as_float(b[topic][field])
         if va is None or vb is None:
+            continue
+        ta, tb = np.round(np.asarray(a[topic]['t']) * 1e9).astype(np.int64), \
+            np.round(np.asarray(b[topic]['t']) * 1e9).astype(np.int64)
+        dup = int(ta.size - np.unique(ta).size + tb.size - np.unique(tb).size)
+        malformed = int((~oka).sum() + (~okb).sum())
+        ta = np.where(oka, ta, -1)           # a malformed row matches nothing
+        tb = np.where(okb, tb, -2)
+        common, ia, ib = np.intersect1d(ta, tb, return_indices=True)
+        keep = common >= 0
+        common, ia, ib = common[keep], ia[keep], ib[keep]
+        if not common.size or va.shape[1:] != vb.shape[1:]:
             continue
         va, vb = va[ia], vb[ib]
         d = (vb - va).reshape(len(common), -1)
-        absd = np.abs(d).max(axis=1)
+        both_nan = (np.isnan(va) & np.isnan(vb)).reshape(len(common), -1)
+        d = np.where(both_nan, 0.0, d)
+        absd = np.where(np.isnan(d), np.inf, np.abs(d)).max(axis=1)
         nz = np.nonzero(absd > 0)[0]
-        scale = float(np.sqrt(np.mean(va**2)))
+        finite = np.isfinite(d)
+        rms = float(np.sqrt(np.mean(d[finite] ** 2))) if finite.any() else 0.0
+        scale = float(np.sqrt(np.nanmean(va ** 2))) if np.isfinite(va).any() else 0.0
         rows.append({'topic': topic, 'field': field, 'unit': unit, 'n': int(common.size),
-                     'max_abs': float(absd.max()), 'rms': float(np.sqrt(np.mean(d**2))),
-                     'rms_a': scale, 'rel_rms': float(np.sqrt(np.mean(d**2)) / scale) if scale > 0 else 0.0,
+                     'max_abs': float(absd.max()), 'rms': rms,
+                     'rms_a': scale, 'rel_rms': rms / scale if scale > 0 else 0.0,
                      'identical': bool(nz.size == 0),
-                     'first_diff_t': float(common[nz[0]] / 1e9) if nz.size else None})
+                     'first_diff_t': float(common[nz[0]] / 1e9) if nz.size else None,
+                     'duplicates': dup, 'malformed': malformed})
     return rows
+
+
+def row_notes(rows: list[dict]) -> list[str]:
+    """What a comparison left out: duplicate stamps and malformed messages, per signal."""
+    out = []
+    for r in rows:
+        if r.get('duplicates') or r.get('malformed'):
+            what = [f'{r["duplicates"]} message(s) sharing a stamp with another (the first compared)'
+                    if r.get('duplicates') else '', f'{r["malformed"]} malformed message(s) left out'
+                    if r.get('malformed') else '']
+            out.append(f'{r["topic"]}.{r["field"]}: ' + '; '.join(w for w in what if w))
+    return out
 
 
 def format_rows(rows: list[dict]) -> str:
@@ -167,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in notes:
         print(f'note: {n}')
     print(format_rows(rows))
+    for n in row_notes(rows):
+        print(f'note: {n}')
     lacking = not_recorded(rec, sim)
     if lacking:
         print(f'not in the bag (not compared): {", ".join(lacking)}')

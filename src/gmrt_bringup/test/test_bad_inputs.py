@@ -356,6 +356,31 @@ def test_replay_leaves_out_bad_recorded_messages_and_says_so(tmp_path):
     assert p.returncode == 0 and 'note: command/reference: 2 recorded message(s) left out' in p.stdout, p.stdout
 
 
+def test_replay_survives_hostile_messages_on_the_compared_topics(tmp_path):
+    """NaN duplicates of plant/measurement and a drive/current waveform of the wrong length (a hostile
+    publisher beside the graph): compared on the first message of each stamp, the rest counted, no crash."""
+    import numpy as np
+    from gmrt_bringup.bag import write_graph_bag
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import load_scenario
+    sc = load_scenario(SCEN).with_(duration=1.0)
+    res = GraphRunner(sc).run()
+    m = res['plant/measurement']
+    for k in m:
+        m[k] = np.concatenate([m[k], m[k][10:13]])
+    m['tacho_a'][-3:] = math.nan
+    c = res['drive/current']
+    c['current'] = np.array(list(c['current']) + [np.zeros(3)], dtype=object)
+    for k in ('t', 'step', 'dt'):
+        c[k] = np.concatenate([c[k], c[k][20:21]])
+    write_graph_bag(tmp_path / 'hostile', res, sc)
+    rc, out, err = run_gmrt(['replay', str(tmp_path / 'hostile')])
+    assert rc == 0 and 're-simulation is bit-identical to the recording' in out, out + err
+    assert 'note: plant/measurement.tacho_a: 3 message(s) sharing a stamp with another (the first compared)' in out
+    assert 'note: drive/current.current: 1 message(s) sharing a stamp with another (the first compared); ' \
+           '1 malformed message(s) left out' in out
+
+
 def test_recover_rebuilds_a_cut_off_bag_that_replays(files, tmp_path):
     p = subprocess.run([sys.executable, '-m', 'gmrt_analysis.cli', 'bag', 'recover', files['trunc'], '--out',
                         str(tmp_path / 'rec')], capture_output=True, text=True, timeout=300)
