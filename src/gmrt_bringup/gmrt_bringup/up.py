@@ -384,7 +384,7 @@ class GraphLaunch:
     def _make_recorder(self, node, specs):
         from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, msg_class, project_version
         from rosgraph_msgs.msg import Clock
-        from gmrt_common.ros_node import CLOCK_QOS, CLOCK_RECORD_QOS, LOCKSTEP_QOS, REALTIME_SUB_QOS, STATUS_QOS
+        from gmrt_common.ros_node import CLOCK_RECORD_QOS, LOCKSTEP_QOS, PROGRESS_QOS, REALTIME_SUB_QOS, STATUS_QOS
         from gmrt_sim.graph_runner import controllers_of
         sc = self.sc
         custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
@@ -417,7 +417,7 @@ class GraphLaunch:
         # lockstep back-pressure: the plant waits for recorder/progress (see plant parameter recorder_lag)
         self._progress = {t: -1 for t in ('plant/measurement', 'drive/current') if t in topics}
         self._progress_sent = -10_000_000
-        self._progress_pub = node.create_publisher(Clock, 'recorder/progress', CLOCK_QOS)
+        self._progress_pub = node.create_publisher(Clock, 'recorder/progress', PROGRESS_QOS)
         return w
 
     def _record(self, w, topic, raw) -> None:

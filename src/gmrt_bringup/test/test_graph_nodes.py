@@ -18,8 +18,8 @@ from gmrt_bringup.bag import MSG_TYPES
 from gmrt_bringup.replay import compare_results, recorded_inputs
 from gmrt_bringup.up import make_inprocess, node_specs
 from gmrt_common.graph import TOPICS
-from gmrt_common.ros_node import CLOCK_SUB_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, stamp, stamp_ns
-from gmrt_msgs.msg import AppliedDemand, Demand, DriveCurrent, Measurement, Status
+from gmrt_common.ros_node import CLOCK_SUB_QOS, EVENTS_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, stamp, stamp_ns
+from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveCurrent, Measurement, Status
 from gmrt_sim.graph_runner import GraphRunner, graph_rates
 from gmrt_sim.graph_scenario import load_scenario
 
@@ -186,7 +186,7 @@ def test_bad_parameters_refused_at_start(ros):
 def test_drive_rejects_bad_demand_and_stops_safely_when_silent(ros):
     sc = load_scenario(SCEN / 'position_step.yaml')
     spec = next(s for s in node_specs(sc) if s.name == 'drive')
-    spec.params.update({'controllers': ['position_loop'], 'use_test_input': False, 'input_timeout': 0.3,
+    spec.params.update({'controllers': ['position_loop'], 'use_test_input': False, 'input_timeout': 1.0,
                         'safe_stop_rate': 5.0, 'initial_command': 0.0})
     drive = make_inprocess(spec)
     io = Node('fake_io')
@@ -195,7 +195,14 @@ def test_drive_rejects_bad_demand_and_stops_safely_when_silent(ros):
     applied, status, currents = [], [], []
     io.create_subscription(AppliedDemand, 'drive/applied_demand', applied.append, LOCKSTEP_QOS)
     io.create_subscription(Status, 'drive/status', status.append, STATUS_QOS)
-    io.create_subscription(DriveCurrent, 'drive/current', currents.append, LOCKSTEP_QOS)
+    n_meas = [0]
+
+    def on_current(m):                             # a plant: measurement k + 1 answers current k
+        currents.append(m)
+        if m.step + 1 < n_meas[0]:
+            meas(m.step + 1)
+
+    io.create_subscription(DriveCurrent, 'drive/current', on_current, LOCKSTEP_QOS)
     ex = SingleThreadedExecutor()
     ex.add_node(drive)
     ex.add_node(io)
@@ -216,20 +223,26 @@ def test_drive_rejects_bad_demand_and_stops_safely_when_silent(ros):
         m.header.stamp = stamp(k * 5_000_000)
         pm.publish(m)
 
+    events = []
+    io.create_subscription(Event, '/events', events.append, EVENTS_QOS)
     spin(0.5)
     demand(0, math.nan)
+    n_meas[0] = 3 * per_tick                       # tick 2 never gets a demand: silent
+    meas(0)
+    spin(0.4)                                      # the drive waits at tick 1 (0.1 s) now
     demand(1, 2.0)
-    for k in range(3 * per_tick):                  # tick 2 never gets a demand: silent
-        meas(k)
-    spin(1.5)
+    spin(2.5)
     assert [a.demand for a in applied[:2]] == [0.0, 2.0]
     assert applied[0].fault and not applied[1].fault and applied[0].rejected == 1
     assert applied[2].safe_stop and applied[2].controller == 'safe_stop'
     assert len(currents) == 3 * per_tick
     st = status[-1]
     assert st.fault or any(s.fault for s in status)
-    assert dict(zip(st.inputs, st.rejected))['demand'] >= 1
+    assert dict(zip(st.inputs, st.rejected))['position_loop/demand'] >= 1
     assert 'NaN' in ''.join(s.last_reason for s in status)
+    kinds = [(e.kind, e.severity, e.topic) for e in events]
+    assert ('rejected', 'fault', 'position_loop/demand') in kinds
+    assert ('safe_stop', 'safety', 'position_loop/demand') in kinds
     for n in (drive, io):
         ex.remove_node(n)
         n.destroy_node()

@@ -19,7 +19,7 @@ import numpy as np
 
 __all__ = ['NS', 'seconds', 'to_ns', 'Rates', 'InputGuard', 'ControllerHost', 'HoldController',
            'test_chunk', 'CONTROLLER_NONE', 'controller_period', 'base_tick', 'swap_grid', 'make_controller',
-           'controller_meas', 'reference_at', 'TOPICS', 'demand_topic']
+           'controller_meas', 'reference_at', 'TOPICS', 'demand_topic', 'offer']
 
 NS = 1_000_000_000
 CONTROLLER_NONE = 'none'
@@ -148,6 +148,10 @@ class InputGuard:
         self.last_reason = ''
         self.fault = False          # set on a rejection, cleared by the status publisher
 
+    def accepts(self, *values: float) -> bool:
+        """True if every value is acceptable (nothing counted)."""
+        return not any(self._reason(v) for v in values)
+
     def check(self, *values: float) -> bool:
         """True if every value is acceptable; otherwise count and remember why."""
         for v in values:
@@ -184,6 +188,32 @@ class InputGuard:
         self.rejected += 1
         self.last_reason = reason
         self.fault = True
+
+    def reason(self, v: float) -> str:
+        """Why `v` would be rejected ('' if it is acceptable); nothing counted."""
+        return self._reason(v)
+
+
+def offer(buf: dict, key: int, value: Any, guard: InputGuard, first: int, last: int | None = None,
+          fmt: Callable[[int], str] = lambda k: f'{k / 1e9:.4f} s') -> bool:
+    """Put a validated input into its stamp-keyed buffer unless its key breaks the rules.
+
+    Rules (each rejection counted by `guard` with its reason): a key below `first` (its step or
+    tick is past: stale) or above `last` (no sender could have it yet: early), or one already in
+    `buf` (duplicate: the first accepted message stands). A rejected message leaves `buf` untouched,
+    so it can never displace an accepted one. True if stored."""
+    why = ''
+    if key < first:
+        why = f'stale stamp {fmt(key)} (the node is at {fmt(first)})'
+    elif last is not None and key > last:
+        why = f'early stamp {fmt(key)} (nothing can be later than {fmt(last)} yet)'
+    elif key in buf:
+        why = f'duplicate stamp {fmt(key)} (the first accepted message stands)'
+    if why:
+        guard.reject(f'{guard.name}: {why}')
+        return False
+    buf[key] = value
+    return True
 
 
 class HoldController:

@@ -31,7 +31,8 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
-__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'CLOCK_RECORD_QOS',
+__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'EVENTS_QOS', 'PROGRESS_QOS',
+           'EVENTS_TOPIC', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'CLOCK_RECORD_QOS',
            'REALTIME_SUB_QOS', 'run_node', 'ConfigError',
            'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
 
@@ -56,6 +57,16 @@ REALTIME_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliab
                               durability=DurabilityPolicy.VOLATILE)
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: events (safe stop, rejections, late demands, interlock trips): rare, and none may be lost; a supervisor
+#: that joins late gets the history
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: lockstep progress signals (recorder/progress): the latest one reaches a reader that matches late, so a
+#: waiting node never misses the signal that would release it
+PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: the events topic (absolute: one per ROS domain, i.e. per graph)
+EVENTS_TOPIC = '/events'
 
 _TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
           bool: ParameterType.PARAMETER_BOOL, str: ParameterType.PARAMETER_STRING,
@@ -115,6 +126,12 @@ class GraphNode(Node):
         self._last_status_ns = -1
         self.input_guards: list = []
         self.silent = False
+        self.now_ns = 0                 # the node's present sim time (stamps of its events)
+        self.waiting_for = ''           # lockstep: the input the node waits for ('' if none)
+        self.waiting_since: float | None = None
+        self._event_pub = None
+        self._reported: dict[str, tuple[int, int]] = {}   # guard name -> (rejected count reported, at t_ns)
+        self.event_counts: dict[str, int] = {}
 
     # ----------------------------------------------------------- parameters
     def _declare_axis(self) -> AxisParams:
@@ -197,14 +214,58 @@ class GraphNode(Node):
 
     # --------------------------------------------------------------- status
     def make_status(self, msg_type, topic: str) -> None:
+        from gmrt_msgs.msg import Event
         self.status_pub = self.create_publisher(msg_type, topic, STATUS_QOS)
         self._status_type = msg_type
+        self._event_pub = self.create_publisher(Event, EVENTS_TOPIC, EVENTS_QOS)
+        self._event_type = Event
+        self.create_timer(1.0, self._report_waiting)
+
+    # --------------------------------------------------------------- events
+    def emit(self, kind: str, severity: str, topic: str, reason: str, t_ns: int | None = None,
+             count: int = 1) -> None:
+        """Publish one event on /events (and log it): severity info, fault or safety."""
+        self.event_counts[kind] = self.event_counts.get(kind, 0) + count
+        text = f'{kind}: {reason}' + (f' (x{count})' if count > 1 else '')
+        if severity == 'safety':     # (rclpy wants one severity per call site)
+            self.get_logger().error(text)
+        elif severity == 'fault':
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
+        if self._event_pub is None:
+            return
+        m = self._event_type()
+        m.header.stamp = stamp(self.now_ns if t_ns is None else t_ns)
+        m.header.frame_id = getattr(getattr(self, 'axis', None), 'axis', '')
+        m.node, m.kind, m.severity, m.topic, m.reason, m.count = self.get_name(), kind, severity, topic, reason, count
+        self._event_pub.publish(m)
+
+    def report_rejections(self, t_ns: int, force: bool = False) -> None:
+        """A rejection event per input: the first one at once, then the count once per second of sim time."""
+        for g in self.input_guards:
+            done, at = self._reported.get(g.name, (0, -1))
+            if g.rejected > done and (force or done == 0 or t_ns - at >= 1_000_000_000):
+                self._reported[g.name] = (g.rejected, t_ns)
+                self.emit('rejected', 'fault', g.name, g.last_reason, t_ns, count=g.rejected - done)
+
+    def wait_for(self, what: str) -> None:
+        """Lockstep: the node waits for `what` ('' : no longer waiting); reported after 1 s of wall time."""
+        if what != self.waiting_for:
+            self.waiting_for = what
+            self.waiting_since = time.monotonic() if what else None
+
+    def _report_waiting(self) -> None:
+        if self.waiting_for and self.waiting_since is not None and time.monotonic() - self.waiting_since > 1.0:
+            self.publish_status(self.now_ns, force=True)
 
     def publish_status(self, t_ns: int, force: bool = False) -> None:
         """Status once per second of sim time, and at once after a rejection (fault)."""
         if self.status_pub is None:
             return
+        self.now_ns = max(self.now_ns, t_ns)
         fault = any(g.fault for g in self.input_guards)
+        self.report_rejections(t_ns, force)
         if not (force or fault or self._last_status_ns < 0 or t_ns - self._last_status_ns >= 1_000_000_000):
             return
         self._last_status_ns = t_ns
@@ -221,6 +282,9 @@ class GraphNode(Node):
         m.cycles = int(self.cycles)
         m.deadline_misses = int(self.deadline_misses)
         m.max_lateness = float(self.max_lateness)
+        waiting = self.waiting_since is not None and time.monotonic() - self.waiting_since > 1.0
+        m.waiting_for = self.waiting_for if waiting else ''
+        m.waiting = time.monotonic() - self.waiting_since if waiting else 0.0
         self.status_pub.publish(m)
         for g in self.input_guards:
             g.fault = False

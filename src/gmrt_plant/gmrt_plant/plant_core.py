@@ -277,6 +277,10 @@ class PlantLogic:
             self.wind_last_good = float(torque)
         self.wind[index] = self.wind_last_good
 
+    def first_wind_index_needed(self) -> int:
+        """Index of the first wind sample the next interval (k) still needs: older ones are stale."""
+        return (self.k * self.rates.exchange) // self.rates.wind
+
     def has_wind_for(self, k: int) -> bool:
         return not self.wind_expected or self.wind_index_needed(k) in self.wind
 

@@ -24,11 +24,19 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 
-from gmrt_common.graph import TOPICS
-from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
+from gmrt_common.graph import TOPICS, offer
+from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, PROGRESS_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import DriveCurrent, Measurement, PlantState, Status, WindTorque
-from gmrt_plant.plant_core import PlantLogic
+from gmrt_plant.plant_core import (INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_HIGH, INTERLOCK_FINAL_LIMIT_LOW,
+                                   INTERLOCK_OVERSPEED, PlantLogic)
+
+_LATCHED_NAMES = ((INTERLOCK_OVERSPEED, 'overspeed'), (INTERLOCK_FINAL_LIMIT_LOW, 'final limit (low end of travel)'),
+                  (INTERLOCK_FINAL_LIMIT_HIGH, 'final limit (high end of travel)'))
+
+
+def interlock_names(bits: int) -> str:
+    return ', '.join(name for bit, name in _LATCHED_NAMES if bits & bit) or f'bits {bits}'
 
 __all__ = ['PlantNode', 'main']
 
@@ -64,6 +72,10 @@ class PlantNode(GraphNode):
         self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.make_status(Status, TOPICS['plant_status'])
         self.pending: dict[int, object] = {}
+        #: wind samples further ahead than this are refused (the wind node publishes 1 s ahead; 60 s at most)
+        self.wind_window = int(60 * 1_000_000_000 // self.rates.wind) + 1
+        self.tripped = 0
+        self.limit_hits, self.limit_reported, self.limit_count_reported = 0, -1, 0
         self.hot = [self.create_subscription(DriveCurrent, TOPICS['current'], self.on_current, LOCKSTEP_QOS)]
         if self.wind_input:
             self.hot.append(self.create_subscription(WindTorque, TOPICS['wind'], self.on_wind, LOCKSTEP_QOS))
@@ -75,7 +87,7 @@ class PlantNode(GraphNode):
                                     '(1: watch the run live; 0: as fast as the graph goes)', '1', 0.0, 1e6)
         self.wall0 = None
         if self.recorder_lag > 0:
-            self.hot.append(self.create_subscription(Clock, 'recorder/progress', self.on_progress, CLOCK_QOS))
+            self.hot.append(self.create_subscription(Clock, 'recorder/progress', self.on_progress, PROGRESS_QOS))
         self.add_on_set_parameters_callback(self.on_params)
         self.started = False
         self.finished = False
@@ -92,6 +104,7 @@ class PlantNode(GraphNode):
                 self.create_timer(0.0, self._start_once)
             elif prm.name == 'reset_interlocks' and prm.value:
                 self.logic.core.reset_interlocks()
+                self.check_interlock()
         return SetParametersResult(successful=True)
 
     def _start_once(self) -> None:
@@ -106,14 +119,24 @@ class PlantNode(GraphNode):
 
     # ---------------------------------------------------------- inputs
     def on_current(self, msg: DriveCurrent) -> None:
+        """The drive's waveform for interval `step`, validated on arrival: a rejected message is counted
+        and dropped (it never takes the place of the valid one); lockstep waits for a valid waveform."""
         k = int(msg.step)
-        if k < self.logic.k:
-            return
+        lg = self.logic
+        g = lg.current_guard
+        if k < lg.k and self.mode == 'realtime':
+            return                      # came after its deadline: counted as a miss when it was due
         if abs(msg.dt - self.p.sim.h) > 1e-12:
-            self.logic.current_guard.reject(f'drive/current: dt {msg.dt} s, expected sim.h {self.p.sim.h} s')
-            self.pending[k] = None
-        else:
-            self.pending[k] = msg.current
+            g.reject(f'drive/current step {k}: dt {msg.dt} s, expected sim.h {self.p.sim.h} s')
+        elif len(msg.current) != self.rates.n_sub:
+            g.reject(f'drive/current step {k}: {len(msg.current)} samples, expected {self.rates.n_sub}')
+        elif stamp_ns(msg.header.stamp) != k * self.rates.exchange:
+            g.reject(f'drive/current step {k}: stamp {stamp_ns(msg.header.stamp) / 1e9:.4f} s is not step x '
+                     f'{self.rates.exchange / 1e9:g} s')
+        elif g.check_array(msg.current):
+            offer(self.pending, k, msg.current, g, lg.k, lg.k if self.mode == 'lockstep' else None,
+                  fmt=lambda i: f'step {i}')
+        self.publish_status(self.logic.k * self.rates.exchange) if g.fault else None
         if self.mode == 'lockstep' and self.started:
             self.try_advance()
 
@@ -123,7 +146,14 @@ class PlantNode(GraphNode):
             self.try_advance()
 
     def on_wind(self, msg: WindTorque) -> None:
-        self.logic.put_wind(int(msg.index), msg.torque)
+        """A wind sample, validated on arrival (stale, far-future, duplicate or bad samples are counted and
+        dropped; the first valid sample of an index stands)."""
+        lg = self.logic
+        i = int(msg.index)
+        first = lg.first_wind_index_needed()
+        if lg.wind_guard.check(msg.torque):
+            offer(lg.wind, i, float(msg.torque), lg.wind_guard, first, first + self.wind_window,
+                  fmt=lambda j: f'sample {j} ({j * self.rates.wind / 1e9:.2f} s)')
         if self.mode == 'lockstep' and self.started:
             self.try_advance()
 
@@ -133,13 +163,42 @@ class PlantNode(GraphNode):
         lag = int(self.recorder_lag * 1e9)
         while not self.finished and lg.k in self.pending and lg.has_wind_for(lg.k):
             if lag and lg.k * self.rates.exchange - self.recorded_ns > lag:
+                self.wait_for(f'recorder/progress at {(lg.k * self.rates.exchange - lag) / 1e9:.4f} s')
                 return    # the recorder is behind: let it catch up (recorder/progress wakes us)
             cur = self.pending.pop(lg.k)
             lg.advance(None if cur is None else cur)
             self.cycles += 1
+            self.check_interlock()
             if self.pace > 0:
                 self._pace_wait(lg.k)
             self.publish_sample()
+        if not self.finished:
+            t = lg.k * self.rates.exchange
+            self.wait_for(f'drive/current at {t / 1e9:.4f} s (step {lg.k})' if lg.k not in self.pending else
+                          f'wind/torque sample {lg.wind_index_needed(lg.k)} for {t / 1e9:.4f} s')
+
+    def check_interlock(self) -> None:
+        """An interlock trip (or its reset) is an event: printed, recorded, and it fails the run."""
+        raw = self.logic.core.interlock
+        if raw & INTERLOCK_CURRENT_LIMIT:
+            self.limit_hits += 1
+            t = self.logic.k * self.rates.exchange
+            if self.limit_hits == 1 or t - self.limit_reported >= 1_000_000_000:
+                self.emit('limit', 'info', 'drive/current', f'current limit {self.logic.core.current_limit:g} A '
+                          f'hit: the applied current is clamped ({self.limit_hits} intervals so far)', t,
+                          count=self.limit_hits - self.limit_count_reported)
+                self.limit_reported, self.limit_count_reported = t, self.limit_hits
+        now = raw & (INTERLOCK_OVERSPEED | INTERLOCK_FINAL_LIMIT_LOW | INTERLOCK_FINAL_LIMIT_HIGH)
+        if now != self.tripped:
+            new = now & ~self.tripped
+            t = self.logic.k * self.rates.exchange
+            if new:
+                self.emit('interlock', 'safety', '', f'interlock tripped at {t / 1e9:.3f} s: '
+                          f'{interlock_names(new)} (latched: drive current cut, brake on; '
+                          f'ros2 param set /plant reset_interlocks true)', t)
+            elif not now:
+                self.emit('interlock_reset', 'info', '', f'interlocks reset at {t / 1e9:.3f} s', t)
+            self.tripped = now
 
     def _pace_wait(self, k: int) -> None:
         """Lockstep with `pace`: hold sample k until its sim time / pace has passed on the wall clock
@@ -241,6 +300,7 @@ class PlantNode(GraphNode):
                     self.miss_by_second[sec] = self.miss_by_second.get(sec, 0) + 1
                 lg.advance(cur, missing=cur is None)
                 self.cycles += 1
+                self.check_interlock()
                 self.publish_sample()
                 if lg.k % 250 == 0:
                     gc.collect(0)

@@ -4,7 +4,7 @@
 
 Publishes wind/torque (gmrt_msgs/WindTorque) at wind_rate, each sample held for
 1/wind_rate; deterministic from `seed`. Open-loop: it publishes `lookahead`
-seconds ahead of /clock.
+seconds ahead of the sim time (/clock and, in lockstep, plant/encoder).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from gmrt_common.graph import TOPICS, seconds
 from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
                                   stamp_ns)
-from gmrt_msgs.msg import Status, WindTorque
+from gmrt_msgs.msg import Measurement, Status, WindTorque
 from gmrt_plant.wind import WindCore
 
 __all__ = ['WindNode', 'main']
@@ -35,6 +35,9 @@ class WindNode(GraphNode):
         self.pub = self.create_publisher(WindTorque, TOPICS['wind'], LOCKSTEP_QOS)
         self.make_status(Status, TOPICS['wind_status'])
         self.create_subscription(Clock, '/clock', lambda m: self.publish_until(stamp_ns(m.clock)), CLOCK_SUB_QOS)
+        if self.mode == 'lockstep':      # as the command source: a late reader of /clock misses ticks
+            self.create_subscription(Measurement, TOPICS['encoder'],
+                                     lambda m: self.publish_until(stamp_ns(m.header.stamp)), LOCKSTEP_QOS)
         self.publish_until(0)
 
     def publish_until(self, now_ns: int) -> None:

@@ -8,7 +8,8 @@ at every base controller tick) and command/test_input (gmrt_msgs/TestInput, one
 chunk of samples at sim.h per base tick: step, ramp, sidereal track, velocity
 step, log sine sweep (eq 2.21-2.22), single sines, PRBS; see
 :func:`gmrt_position_loop.commands.from_spec`). Open-loop: it publishes
-`lookahead` seconds ahead of /clock, so it never holds the lockstep up.
+`lookahead` seconds ahead of the sim time (from /clock and, in lockstep, from the
+transient-local plant/encoder samples, which a late reader gets too), so it never holds the lockstep up.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from gmrt_common.graph import TOPICS, reference_at, test_chunk
 from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
-from gmrt_msgs.msg import Reference, Status, TestInput
+from gmrt_msgs.msg import Measurement, Reference, Status, TestInput
 from gmrt_position_loop.commands import from_spec
 
 __all__ = ['CommandNode', 'main']
@@ -48,10 +49,18 @@ class CommandNode(GraphNode):
         self.make_status(Status, TOPICS['command_status'])
         self.next = 0
         self.create_subscription(Clock, '/clock', self.on_clock, CLOCK_SUB_QOS)
+        if self.mode == 'lockstep':
+            # /clock is volatile: ticks published before this reader matched are lost, and a plant waiting
+            # for a chunk publishes no more of them; the encoder samples (transient-local) reach a late
+            # reader too, so the lockstep graph never waits on a clock tick that this node missed
+            self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, LOCKSTEP_QOS)
         self.publish_until(0)
 
     def on_clock(self, msg: Clock) -> None:
         self.publish_until(stamp_ns(msg.clock))
+
+    def on_encoder(self, msg: Measurement) -> None:
+        self.publish_until(stamp_ns(msg.header.stamp))
 
     def publish_until(self, now_ns: int) -> None:
         r = self.rates

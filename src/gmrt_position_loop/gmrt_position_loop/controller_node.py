@@ -23,7 +23,7 @@ import math
 import time
 
 from gmrt_common.graph import TOPICS, ControllerHost, controller_meas, controller_period, demand_topic, seconds
-from gmrt_common.graph import InputGuard
+from gmrt_common.graph import InputGuard, offer
 from gmrt_common.ros_node import (LOCKSTEP_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
                                   stamp, stamp_ns)
 from gmrt_msgs.msg import AppliedDemand, Demand, DriveState, Measurement, Reference, Status
@@ -59,8 +59,8 @@ class ControllerNode(GraphNode):
         self.applied: dict[int, tuple[str, float]] = {}
         self.dstate: dict[int, tuple[float, float]] = {}
         self.last = {'enc': (0.0, 0.0, 0.0), 'ref': 0.0, 'applied': None, 'dstate': (0.0, 0.0)}
-        self.last_seen: dict[str, float] = {}
-        self.silent_inputs: set[str] = set()
+        self.topic_of = {'enc': TOPICS['encoder'], 'ref': TOPICS['reference'], 'applied': TOPICS['applied'],
+                         'dstate': TOPICS['drive_state']}
         self.next_tick = 0
         self.t_start = time.monotonic()
         qos = LOCKSTEP_QOS if self.mode == 'lockstep' else REALTIME_SUB_QOS
@@ -73,35 +73,41 @@ class ControllerNode(GraphNode):
             self.create_timer(0.1, self.try_tick)
 
     # -------------------------------------------------------------- inputs
-    def _seen(self, what: str) -> None:
-        self.last_seen[what] = time.monotonic()
-        self.silent_inputs.discard(what)
+    def _store(self, buf: dict, t: int, value, ok: bool, guard, first: int) -> None:
+        """Lockstep: a valid input joins its stamp-keyed buffer (stale, duplicate and bad ones are counted and
+        dropped: they never displace the real one); real time: the latest valid value is used, a bad one held."""
+        if self.mode == 'lockstep':
+            if ok:
+                offer(buf, t, value, guard, first)
+        else:
+            buf[t] = value
 
     def on_encoder(self, m: Measurement) -> None:
         t = stamp_ns(m.header.stamp)
         if t % self.period:
-            return
-        self._seen('enc')
-        if self.enc_guard.check(m.encoder_angle) and self.tacho_guard.check(m.tacho_a):
+            return                       # a base tick that is not one of this controller's
+        ok = self.enc_guard.check(m.encoder_angle) and self.tacho_guard.check(m.tacho_a)
+        if ok:
             self.last['enc'] = (m.encoder_angle, m.tacho_a, m.current_a + m.current_b)
-        self.enc[t] = self.last['enc']
+        self._store(self.enc, t, self.last['enc'], ok, self.enc_guard, self.next_tick * self.period)
         self.tick(t) if self.mode == 'realtime' else self.try_tick()
 
     def on_reference(self, m: Reference) -> None:
         t = stamp_ns(m.header.stamp)
-        self._seen('ref')
-        if self.ref_guard.check(m.position):
+        ok = self.ref_guard.check(m.position)
+        if ok:
             self.last['ref'] = m.position
-        self.ref[t] = self.last['ref']
+        self._store(self.ref, t, self.last['ref'], ok, self.ref_guard, self.next_tick * self.period)
         if self.mode == 'lockstep':
             self.try_tick()
 
     def on_applied(self, m: AppliedDemand) -> None:
         t = stamp_ns(m.header.stamp)
-        self._seen('applied')
-        if self.applied_guard.check(m.demand):
+        ok = self.applied_guard.check(m.demand)
+        if ok:
             self.last['applied'] = (m.controller, m.demand)
-        self.applied[t] = self.last['applied']
+        self._store(self.applied, t, self.last['applied'], ok, self.applied_guard,
+                    self.next_tick * self.period - self.rates.tick)
         if self.mode == 'lockstep':
             self.try_tick()
 
@@ -109,25 +115,20 @@ class ControllerNode(GraphNode):
         t = stamp_ns(m.header.stamp)
         if t % self.period:
             return
-        self._seen('dstate')
-        if self.z_guard.check(m.z, m.w):
+        ok = self.z_guard.check(m.z, m.w)
+        if ok:
             self.last['dstate'] = (m.z, m.w)
-        self.dstate[t] = self.last['dstate']
+        self._store(self.dstate, t, self.last['dstate'], ok, self.z_guard, self.next_tick * self.period)
         if self.mode == 'lockstep':
             self.try_tick()
 
     def _ready(self, what: str, buf: dict, key: int) -> bool:
+        """Lockstep: is the input stamped `key` in? A controller never substitutes a missing input (that
+        would make the run depend on the machine's timing): it waits, and reports what it waits for; the
+        drive meets a controller that stops answering with its safe stop."""
         if key in buf:
             return True
-        if what in self.silent_inputs:
-            return True
-        now = time.monotonic()
-        seen = self.last_seen.get(what)
-        limit = self.input_timeout if seen is not None else self.startup_timeout
-        if now - (seen or self.t_start) > limit:
-            self.silent_inputs.add(what)
-            self.get_logger().warning(f'{what} silent: holding its last value')
-            return True
+        self.wait_for(f'{self.topic_of[what]} at {key / 1e9:.4f} s')
         return False
 
     # ---------------------------------------------------------------- ticks
@@ -135,6 +136,7 @@ class ControllerNode(GraphNode):
         while True:
             t = self.next_tick * self.period
             if t not in self.enc:
+                self.wait_for(f'{TOPICS["encoder"]} at {t / 1e9:.4f} s')
                 return
             prev = t - self.rates.tick
             if not self._ready('ref', self.ref, t):
@@ -143,6 +145,7 @@ class ControllerNode(GraphNode):
                 return
             if self.needs_drive_state and not self._ready('dstate', self.dstate, t):
                 return
+            self.wait_for('')
             self.tick(t)
 
     def tick(self, t: int) -> None:

@@ -227,7 +227,7 @@ class GraphRunner:
                     rec.add(demand_topic(c), t_ns, j, u, c, host.active)
                 active = drive.controller_for_tick(t_ns)
                 value, who, fault = drive.begin_tick(t_ns, demands.get(active))
-                rec.add(TOPICS['applied'], t_ns, j, value, who, drive.silent, fault, drive.demand_guard.rejected)
+                rec.add(TOPICS['applied'], t_ns, j, value, who, drive.silent, fault, drive.rejected_demands)
                 applied_prev = (who, value)
             cur = drive.interval(k, m.tacho_a)
             if self.record_fast:

@@ -17,8 +17,9 @@ from an integrator state reset every interval), which the plant integrates.
 The sub-system is built from the same blocks as the monolithic
 :func:`gmrt_sim.analog.analog_system` and stepped by the same kernel.
 
-Safe stop: :meth:`DriveCore.safe_stop` ramps the velocity-loop input to zero at
-``safe_stop_rate`` (V/s) and holds it there until :meth:`resume`.
+Safe stop (:mod:`gmrt_velocity_loop.safe_stop`): :meth:`DriveCore.safe_stop` ramps the
+velocity-loop input to zero at ``safe_stop_rate`` (V/s) and latches there until
+:meth:`DriveCore.reset_safe_stop` (the operator's reset).
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ from gmrt_common.kernel import Config, advance
 from gmrt_plant.motor import armature_block
 from gmrt_velocity_loop.current_loop import v_cmd_limit  # the one rule (module-level import: no cycle)
 from gmrt_velocity_loop.current_loop import mcc_block, v5_limit
+from gmrt_velocity_loop.safe_stop import SafeStop
 from gmrt_velocity_loop.velocity_loop import ct_card_block
 
 __all__ = ['DriveCore', 'drive_system', 'INPUTS', 'OUTPUTS', 'STATES']
@@ -103,8 +105,7 @@ class DriveCore:
         self.modes = np.zeros(self.n_sub, dtype=np.int64)
         self.frac = (np.arange(self.n_sub) + 0.5) / self.n_sub
         self.prev_tacho: float | None = None
-        self.stopping = False
-        self.stop_level = 0.0
+        self.stop = SafeStop(self.safe_stop_rate, self.h)
         self.k = 0
         self.last_input = 0.0
         self.last_mode = 0
@@ -114,14 +115,22 @@ class DriveCore:
                 self.y.copy(), self.xr.copy(), 1, self.modes.copy())
 
     # ------------------------------------------------------------ safe stop
-    def safe_stop(self) -> None:
-        """Start ramping the velocity-loop input to zero from its present value."""
-        if not self.stopping:
-            self.stopping = True
-            self.stop_level = self.last_input
+    @property
+    def stopping(self) -> bool:
+        """True from the safe stop's entry until its reset (ramping or latched at 0 V)."""
+        return self.stop.active
 
-    def resume(self) -> None:
-        self.stopping = False
+    @property
+    def stop_level(self) -> float:
+        return self.stop.level
+
+    def safe_stop(self, reason: str = '', t_ns: int | None = None) -> bool:
+        """Start ramping the velocity-loop input to zero from its present value (True if newly entered)."""
+        return self.stop.enter(self.last_input, reason, t_ns)
+
+    def reset_safe_stop(self) -> bool:
+        """The operator's reset: the applied demand drives the loop again (True if it was stopped)."""
+        return self.stop.reset()
 
     # ------------------------------------------------------------------ step
     def step(self, tacho: float, demand: float, test: np.ndarray | float = 0.0) -> np.ndarray:
@@ -131,11 +140,8 @@ class DriveCore:
         """
         n = self.n_sub
         u = self.u
-        if self.stopping:
-            lvl = self.stop_level
-            ramp = lvl - math.copysign(self.safe_stop_rate * self.h, lvl) * np.arange(1, n + 1)
-            total = np.maximum(ramp, 0.0) if lvl > 0 else np.minimum(ramp, 0.0) if lvl < 0 else np.zeros(n)
-            self.stop_level = float(total[-1])
+        if self.stop.active:
+            total = self.stop.ramp(n)
         else:
             total = demand + np.asarray(test, dtype=float) * np.ones(n)
             np.clip(total, -self.v_limit, self.v_limit, out=total)
@@ -221,7 +227,8 @@ class DriveLogic:
             if not ok:
                 raise ValueError(f'controller schedule: {reason}')
         dac = p.position_loop.dac_range
-        self.demand_guard = InputGuard('demand', -dac, dac, 'V')
+        #: one guard per demand topic (the status lists rejections per topic)
+        self.demand_guards = {c: InputGuard(f'{c}/demand', -dac, dac, 'V') for c in self.periods}
         self.test_guard = InputGuard('command/test_input', -dac, dac, 'V')
         tmax = 2.0 * p.motor.k_tacho * p.limits.speed_max
         self.tacho_guard = InputGuard('plant/measurement', -tmax, tmax, 'V')
@@ -231,7 +238,8 @@ class DriveLogic:
         self.test_expected = test_expected
         self.chunk = np.zeros(rates.steps_per_tick)
         self.tacho = 0.0
-        self.silent = False
+        #: (kind, severity, topic, reason) of what happened since the node last drained it
+        self.events: list[tuple[str, str, str, str]] = []
 
     # ------------------------------------------------------------- swapping
     def check_controller(self, name) -> tuple[bool, str]:
@@ -261,41 +269,72 @@ class DriveLogic:
         return self.active != self.none and t_ns % self.periods[self.active] == 0
 
     # ----------------------------------------------------------------- tick
-    def begin_tick(self, t_ns: int, demand: float | None, silent: bool = False) -> tuple[float, str, bool]:
+    @property
+    def silent(self) -> bool:
+        """True while the safe stop is active (entered on a lost input, latched until reset)."""
+        return self.core.stopping
+
+    @property
+    def demand_guard(self):
+        """The guard of the active controller's demand topic (or of the first one with `none`)."""
+        return self.demand_guards.get(self.active) or next(iter(self.demand_guards.values()))
+
+    @property
+    def rejected_demands(self) -> int:
+        return sum(g.rejected for g in self.demand_guards.values())
+
+    def enter_safe_stop(self, reason: str, t_ns: int | None = None, topic: str = '') -> bool:
+        """A lost input: ramp the velocity-loop input to zero and latch (True if newly entered)."""
+        if self.core.safe_stop(reason, t_ns):
+            self.events.append(('safe_stop', 'safety', topic, reason))
+            return True
+        return False
+
+    def reset_safe_stop(self) -> bool:
+        """The operator's reset (drive parameter reset_safe_stop): the active controller drives again
+        from the next tick, bumplessly (it tracked the ramp). True if a safe stop was active."""
+        if self.core.reset_safe_stop():
+            self.events.append(('safe_stop_reset', 'info', '', 'safe stop reset by the operator: '
+                                f'{self.active} drives from the next tick'))
+            return True
+        return False
+
+    def begin_tick(self, t_ns: int, demand: float | None, silent: bool = False,
+                   counted: bool = False) -> tuple[float, str, bool]:
         """Apply the demand for base tick t_ns (after :meth:`controller_for_tick`).
 
         `demand`: the active controller's demand stamped t_ns if it ticks now (None: missing);
-        `silent`: its input went silent past the timeout - safe stop (ramp to zero).
+        `silent`: the input went silent past its timeout - the safe stop is entered (latched);
+        `counted`: a bad `demand` was already counted as rejected (the node validates on arrival).
         Returns (applied demand V, controller it came from, fault flag).
         """
         self.applied_fault = False
         if silent:
-            self.core.safe_stop()
-            self.silent = True
+            self.enter_safe_stop(f'{self.active}/demand silent: the demand ramps to zero', t_ns,
+                                 f'{self.active}/demand')
+        if self.core.stopping:
             self.applied = self.core.stop_level
             self.applied_by = 'safe_stop'
             return self.applied, self.applied_by, False
-        if self.silent:
-            self.silent = False
-            self.core.resume()
         if self.active == self.none:
             self.applied = 0.0
         elif self.needs_demand(t_ns):
-            if demand is not None and self.demand_guard.check(demand):
+            guard = self.demand_guards[self.active]
+            ok = demand is not None and (guard.accepts(demand) if counted else guard.check(demand))
+            if ok:
                 self.applied = float(demand)
             else:
                 self.applied_fault = True     # hold the last good demand
                 if demand is None:
-                    self.demand_guard.reject('demand: missing')
+                    guard.reject(f'{self.active}/demand: missing for tick {t_ns / 1e9:.3f} s')
         self.applied_by = self.active
         return self.applied, self.applied_by, self.applied_fault
 
     def apply_late(self, demand: float) -> None:
-        """Real time: the active controller's demand arrived after its tick began; apply it from now on."""
-        if self.demand_guard.check(demand):
+        """Real time: the active controller's demand (validated on arrival) came after its tick began;
+        apply it from now on."""
+        if not self.core.stopping and self.demand_guard.accepts(demand):
             self.applied = float(demand)
-        else:
-            self.applied_fault = True
 
     def put_test_chunk(self, samples) -> None:
         """The test-input chunk of the present tick (held from the last good sample if rejected)."""

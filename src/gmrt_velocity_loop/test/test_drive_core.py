@@ -54,7 +54,7 @@ def test_bad_demand_rejected_and_held(p):
         lg.controller_for_tick(to_ns(0.1))
         v, who, fault = lg.begin_tick(to_ns(0.1), bad)
         assert (v, fault) == (1.25, True)
-    assert lg.demand_guard.rejected == 3
+    assert lg.demand_guard.rejected == lg.rejected_demands == 3
     lg.tacho_guard.check(math.nan)
     assert lg.tacho_guard.rejected == 1
 
@@ -77,8 +77,13 @@ def test_silent_input_ramps_the_demand_to_zero(p):
     assert levels[199] == pytest.approx(1.0, abs=0.02)
     assert levels[-1] == 0.0 and min(levels) >= 0.0
     lg.controller_for_tick(to_ns(2.2))
-    v, who, _ = lg.begin_tick(to_ns(2.2), 0.7)                 # the input is back
+    v, who, _ = lg.begin_tick(to_ns(2.2), 0.7)                 # the input is back: still latched
+    assert (v, who, lg.silent) == (0.0, 'safe_stop', True)
+    assert lg.reset_safe_stop()                                # the operator's reset
+    lg.controller_for_tick(to_ns(2.3))
+    v, who, _ = lg.begin_tick(to_ns(2.3), 0.7)
     assert (v, who, lg.silent) == (0.7, 'position_loop', False)
+    assert [e[0] for e in lg.events] == ['safe_stop', 'safe_stop_reset']
 
 
 def test_velocity_loop_response_of_the_graph_matches_the_continuous_model():
