@@ -16,6 +16,7 @@ COMMANDS = {
     'calibrate current-loop': ('gmrt_analysis.calibrate:main', 'solve L_a and the loop-gain factor for the 333 Hz current loop'),
     'bench sim': ('gmrt_analysis.bench_sim:main', 'batch simulator speed and accuracy against a reference integration'),
     'bench graph': ('gmrt_bringup.bench:main', 'node-graph lockstep speed and real-time deadline misses'),
+    'bench determinism': ('gmrt_bringup.determinism:main', 'N unpaced graph runs: every bag re-simulates and equals the first'),
     'design': ('gmrt_lqg.cli:main', 'design LQR / LQ tracker / estimator / LQG / LQI and print gains'),
     'compare-controllers': ('gmrt_lqg.compare:main', 'classical loop vs LQG vs LQG with integral action'),
     'up': ('gmrt_bringup.up:main', 'start a scenario as a graph of node processes (a launch file)'),

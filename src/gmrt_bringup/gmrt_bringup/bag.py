@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
-           'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class']
+           'header_stamp_ns', 'MSG_TYPES', 'msg_type', 'qualified', 'msg_class']
 
 #: ROS message type (rosbags name) per graph topic
 MSG_TYPES = {
@@ -47,7 +47,19 @@ MSG_TYPES = {
     'lqg/demand': 'gmrt_msgs/msg/Demand',
     'lqg/status': 'gmrt_msgs/msg/Status',
     '/clock': 'rosgraph_msgs/msg/Clock',
+    '/events': 'gmrt_msgs/msg/Event',
 }
+
+
+def msg_type(topic: str) -> str:
+    """The type of a graph topic, an outside controller's <name>/demand and <name>/status included."""
+    if topic in MSG_TYPES:
+        return MSG_TYPES[topic]
+    if topic.endswith('/demand'):
+        return 'gmrt_msgs/msg/Demand'
+    if topic.endswith('/status'):
+        return 'gmrt_msgs/msg/Status'
+    raise KeyError(f'{topic}: not a topic of the graph')
 
 
 def _msg_dir() -> Path:

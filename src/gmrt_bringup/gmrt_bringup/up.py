@@ -7,8 +7,20 @@ scenario's full axis parameter set and the node's own parameters. The runner
 waits until every node is up and the lockstep topics are matched, starts the
 plant, optionally records every topic into a bag (MCAP or sqlite3, message
 times = sim time), and stops everything cleanly at the scenario's end or on
-Ctrl-C / SIGTERM. Exit status: 0 when the run ends (or is stopped on request),
-1 when a node dies, 2 for a bad scenario or set-up.
+Ctrl-C / SIGTERM.
+
+Every graph runs on a ROS domain of its own (:mod:`gmrt_common.domain`: the
+first free one, or ``--domain N``); the runner prints how another shell joins
+it and refuses to start where nodes of its names already run. It supervises
+the run: the selected controller must appear within ``--startup-timeout``,
+every event on /events (safe stop, rejected input, late demand, interlock) is
+printed as it comes, recorded and summarised, and a watchdog stops a graph
+whose sim time stops advancing, naming the input it waits for.
+
+Exit status: 0 when the run ends (or is stopped on request) cleanly, 1 when a
+node dies, 2 for a bad scenario or set-up (or a controller that never
+appears), 3 when the run had safety events or faults (unless
+``--allow-faults``), 4 when the watchdog stopped a stalled graph.
 """
 from __future__ import annotations
 
@@ -53,6 +65,11 @@ def _nest(flat: dict) -> dict:
         node[leaf] = v
     return root
 
+
+#: exit statuses of `gmrt up`
+EXIT_OK, EXIT_NODE_DIED, EXIT_SETUP, EXIT_FAULTS, EXIT_STALLED = 0, 1, 2, 3, 4
+#: event severities that fail a run (unless --allow-faults)
+FAILING = ('safety', 'fault')
 
 #: lockstep: the nodes run this much nicer than the shell, so that a graph running as fast as it can
 #: leaves CPU to the recorder, to outside subscribers (which would otherwise drop messages) and to the user
@@ -180,12 +197,41 @@ def _child_setup(niceness: int = 0) -> None:
         pass
 
 
+def nodes_on_domain(domain: int, names: set[str], wait: float = 1.5) -> set[str]:
+    """The nodes of `names` that run on ROS `domain` (a probe of its own, `wait` s of discovery)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(domain), signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        probe = rclpy.create_node('gmrt_up_probe', context=ctx)
+        found: set[str] = set()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < wait and not found:
+            found = {n for n, _ in probe.get_node_names_and_namespaces()} & set(names)
+            time.sleep(0.1)
+        probe.destroy_node()
+        return found
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
 class GraphLaunch:
     """Start, watch, record and stop one scenario's processes."""
 
     def __init__(self, sc, record: str | None = None, storage: str = 'mcap', run_dir: str | None = None,
-                 verbose: bool = False, startup_timeout: float = 90.0, out=sys.stderr):
+                 verbose: bool = False, startup_timeout: float = 90.0, out=sys.stderr, domain: int | None = None,
+                 allow_faults: bool = False, watchdog: float | None = None, controller_timeout: float = 60.0):
         self.sc = sc
+        self.domain_request = domain
+        self.domain = None
+        self.allow_faults = allow_faults
+        self.watchdog = watchdog if watchdog is not None else max(20.0, 3.0 * sc.graph.input_timeout + 5.0)
+        self.controller_timeout = controller_timeout
+        self.events: list = []
+        self.event_counts: dict[tuple[str, str], int] = {}
+        self.lock = None
         self.record = record
         self.storage = storage
         self.run_dir = Path(run_dir or tempfile.mkdtemp(prefix=f'gmrt-up-{sc.name}-'))
@@ -239,6 +285,7 @@ class GraphLaunch:
             if p.poll() is None:
                 try:
                     p.send_signal(signal.SIGINT)
+                    p.send_signal(signal.SIGCONT)   # a stopped (SIGSTOP) node can then exit cleanly
                 except ProcessLookupError:
                     pass
         deadline = time.monotonic() + grace
@@ -263,10 +310,13 @@ class GraphLaunch:
             specs = node_specs(sc, record=bool(self.record))
         except (ValueError, FileNotFoundError) as exc:
             self.log(f'cannot set up {sc.name}: {exc}')
-            return 2
+            return EXIT_SETUP
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             signal.signal(sig, self._on_signal)
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        if not self._choose_domain([s.name for s in specs]):
+            return EXIT_SETUP
+        os.environ['ROS_DOMAIN_ID'] = str(self.domain)        # for the node processes too
+        rclpy.init(domain_id=self.domain, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node('gmrt_up')
         self._spin_stop = False
         self._ready = threading.Event()
@@ -274,23 +324,24 @@ class GraphLaunch:
         self.recorder_error = None
         self.bag_path = None
         spin = threading.Thread(target=self._spin, args=(node, specs), daemon=True)
-        rc = 0
+        rc = EXIT_OK
         t_wall0 = None
         try:
             try:
                 self.start_processes(specs)
             except FileNotFoundError as exc:
                 self.log(str(exc))
-                return 2
+                return EXIT_SETUP
             self._watch(node)
             spin.start()
             self._ready.wait(timeout=30.0)
             if self.recorder_error is not None:
                 self.log(f'cannot record: {self.recorder_error}')
-                return 2
+                return EXIT_SETUP
             if not self._wait_up(node, [s.name for s in specs]):
-                rc = 1 if self.dead() or not self.stop_requested else 0
-                return rc
+                return EXIT_NODE_DIED if self.dead() else EXIT_OK if self.stop_requested else EXIT_SETUP
+            if not self._wait_controller(node, {s.name for s in specs}):
+                return EXIT_OK if self.stop_requested else EXIT_SETUP
             pacing = ''
             if sc.graph.mode == 'lockstep':
                 pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
@@ -299,7 +350,7 @@ class GraphLaunch:
                      f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
             if not self._start_plant(node):
                 self.log('could not start the plant (parameter service)')
-                return 1
+                return EXIT_NODE_DIED
             t_wall0 = time.monotonic()
             rc = self._monitor()
         finally:
@@ -307,7 +358,9 @@ class GraphLaunch:
             recorder = self.recorder
             if recorder is not None:
                 recorder.set_custom('status', yaml.safe_dump({'ended': self.stop_reason or 'completed',
-                                                              'sim_time': self.sim_ns / 1e9}).strip())
+                                                              'sim_time': self.sim_ns / 1e9,
+                                                              'events': {f'{k}/{sev}': n for (k, sev), n in
+                                                                         sorted(self.event_counts.items())}}).strip())
             self._spin_stop = True
             if spin.is_alive():
                 spin.join(timeout=30.0)      # the recorder closes the bag in its own thread
@@ -315,12 +368,17 @@ class GraphLaunch:
             wall = ((self.t_end_wall or time.monotonic()) - t_wall0) if t_wall0 else 0.0
             self.summary.update({'sim_time': self.sim_ns / 1e9, 'wall_time': wall,
                                  'rtf': (self.sim_ns / 1e9) / wall if wall > 0 else 0.0, 'exit_codes': codes,
-                                 'stop_reason': self.stop_reason})
+                                 'stop_reason': self.stop_reason, 'domain': self.domain,
+                                 'events': {f'{k}/{sev}': n for (k, sev), n in sorted(self.event_counts.items())}})
             plant = self.statuses.get('plant')
             if plant is not None:
                 self.summary['deadline_misses'] = int(plant.deadline_misses)
                 self.summary['cycles'] = int(plant.cycles)
                 self.summary['max_lateness'] = float(plant.max_lateness)
+            drive = self.statuses.get('drive')
+            if drive is not None and sc.graph.mode == 'realtime':
+                self.summary['late_demands'] = int(drive.deadline_misses)
+                self.summary['max_demand_lateness'] = float(drive.max_lateness)
             if recorder is not None:
                 if self.bag_path is not None:
                     self.summary['bag'] = str(self.bag_path)
@@ -328,14 +386,111 @@ class GraphLaunch:
                     self.log(f'bag {self.bag_path}: {sum(recorder.counts.values())} messages')
                 else:
                     self.log(f'could not finalise the bag: {self.recorder_error}')
-                    rc = rc or 1
+                    rc = rc or EXIT_NODE_DIED
             node.destroy_node()
             rclpy.try_shutdown()
+            if t_wall0 is not None:
+                rc = self._summarise(rc)
             self.log(f'{self.stop_reason or "done"}: {self.sim_ns / 1e9:g} s of sim time in {wall:.1f} s wall'
                      + (f' (real-time factor {self.summary["rtf"]:.2f})' if wall > 0 else '')
                      + (f'; deadline misses {self.summary["deadline_misses"]} of {self.summary["cycles"]}'
                         if sc.graph.mode == 'realtime' and 'cycles' in self.summary else '')
-                     + f'; logs in {self.run_dir}')
+                     + (f'; late demands {self.summary["late_demands"]} (worst '
+                        f'{self.summary["max_demand_lateness"] * 1e3:.1f} ms)' if 'late_demands' in self.summary else '')
+                     + f'; logs in {self.run_dir}; exit {rc}')
+            if self.lock is not None:
+                self.lock.release()
+        return rc
+
+    # ------------------------------------------------------------- domains
+    def _choose_domain(self, names: list[str]) -> bool:
+        """Reserve a ROS domain where no node of this graph's names runs; print how to join it."""
+        from gmrt_common.domain import DomainError, holder, reserve
+        self.lock = None
+        tried: set[int] = set()
+        want = set(names) | {'gmrt_up'}
+        while True:
+            try:
+                lock = reserve(self.domain_request, f'gmrt up {self.sc.name} (pid {os.getpid()})', skip=tried)
+            except DomainError as exc:
+                self.log(str(exc))
+                return False
+            found = nodes_on_domain(lock.domain, want)
+            if not found:
+                break
+            lock.release()
+            if self.domain_request is not None:
+                who = holder(lock.domain)
+                self.log(f'nodes {", ".join(sorted(found))} already run on ROS domain {lock.domain}'
+                         + (f' (reserved by {who})' if who else '') + ': another graph is there. Stop it, or leave '
+                         '--domain out to take a free domain')
+                return False
+            tried.add(lock.domain)
+        self.lock, self.domain = lock, lock.domain
+        how = 'chosen with --domain' if self.domain_request is not None else 'a free one; --domain N to choose'
+        self.log(f'ROS domain {self.domain} ({how}). To join this graph from another shell:\n'
+                 f'    export ROS_DOMAIN_ID={self.domain}; source setup.bash\n'
+                 f'    ros2 param set /drive controller lqg   # or: gmrt rates; ros2 topic echo /events; '
+                 f'python3 your_controller.py (rclpy reads ROS_DOMAIN_ID)')
+        return True
+
+    def _wait_controller(self, node, started: set[str]) -> bool:
+        """The selected controller, when it is an outside one, must publish <name>/demand within
+        `controller_timeout` (the graph does not start without it)."""
+        c = self.sc.controller
+        if c in started or c == 'none':
+            return True
+        topic = f'/{c}/demand'
+        t0 = time.monotonic()
+        self.log(f"waiting for the controller '{c}' (it publishes {topic}) on ROS domain {self.domain}, "
+                 f'up to {self.controller_timeout:g} s')
+        while time.monotonic() - t0 < self.controller_timeout:
+            if self.stop_requested:
+                return False
+            if node.count_publishers(topic) >= 1:
+                self.log(f"controller '{c}' is up ({node.count_publishers(topic)} publisher on {topic})")
+                return True
+            time.sleep(0.1)
+        self.stop_reason = f"controller '{c}' did not appear"
+        self.log(f"the controller '{c}' did not appear within {self.controller_timeout:g} s: nothing publishes "
+                 f'{topic} on ROS domain {self.domain}. Start it there (export ROS_DOMAIN_ID={self.domain}), or '
+                 f"select another controller (scenario key controller: {', '.join(sorted(started & {'position_loop', 'lqg'})) or 'none'})")
+        return False
+
+    # ---------------------------------------------------------- supervision
+    def _on_event(self, m) -> None:
+        key = (m.kind, m.severity)
+        self.event_counts[key] = self.event_counts.get(key, 0) + max(1, int(m.count))
+        self.events.append(m)
+        t = m.header.stamp.sec + m.header.stamp.nanosec / 1e9
+        tag = {'safety': 'SAFETY', 'fault': 'FAULT', 'info': 'info'}.get(m.severity, m.severity)
+        self.log(f'{t:9.3f} s  {m.node:<14s} {tag:<6s} {m.kind}: {m.reason}'
+                 + (f' (x{m.count})' if m.count > 1 else ''))
+
+    def _summarise(self, rc: int) -> int:
+        """Events and rejections of the run, and the exit status they imply."""
+        rows = []
+        for name, st in sorted(self.statuses.items()):
+            for topic, n in zip(st.inputs, st.rejected):
+                if n:
+                    rows.append((name, topic, int(n)))
+        if rows:
+            self.log('rejected input messages (node, topic, count):')
+            for name, topic, n in rows:
+                self.log(f'    {name:<14s} {topic:<28s} {n}')
+            last = {n: st.last_reason for n, st in self.statuses.items() if st.last_reason}
+            for name, reason in sorted(last.items()):
+                self.log(f'    last reason at {name}: {reason}')
+        bad = {k: n for k, n in self.event_counts.items() if k[1] in FAILING}
+        if self.event_counts:
+            self.log('events: ' + ', '.join(f'{k} {sev} x{n}' for (k, sev), n in sorted(self.event_counts.items())))
+        self.summary['rejected'] = [{'node': a, 'topic': b, 'count': c} for a, b, c in rows]
+        if (bad or rows) and rc == EXIT_OK:
+            if self.allow_faults:
+                self.log('the run had safety events or faults; exit 0 (--allow-faults)')
+            else:
+                self.log('the run had safety events or faults (above): exit 3 (--allow-faults to accept them)')
+                rc = EXIT_FAULTS
         return rc
 
     def _spin(self, node, specs) -> None:
@@ -375,6 +530,9 @@ class GraphLaunch:
             self.sim_ns = max(self.sim_ns, stamp_ns(m.clock))
 
         node.create_subscription(Clock, '/clock', on_clock, CLOCK_SUB_QOS)
+        from gmrt_common.ros_node import EVENTS_QOS, EVENTS_TOPIC
+        from gmrt_msgs.msg import Event
+        node.create_subscription(Event, EVENTS_TOPIC, self._on_event, EVENTS_QOS)
         # real time: read best effort, so that this (normal-priority) process never holds a node up
         sq = STATUS_QOS if self.sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
         for name in self.procs:
@@ -382,7 +540,7 @@ class GraphLaunch:
             node.create_subscription(Status, topic, lambda m, n=name: self.statuses.__setitem__(n, m), sq)
 
     def _make_recorder(self, node, specs):
-        from gmrt_bringup.bag import MSG_TYPES, BagWriter, custom_yaml, msg_class, project_version
+        from gmrt_bringup.bag import BagWriter, custom_yaml, msg_class, msg_type, project_version
         from rosgraph_msgs.msg import Clock
         from gmrt_common.ros_node import CLOCK_RECORD_QOS, LOCKSTEP_QOS, PROGRESS_QOS, REALTIME_SUB_QOS, STATUS_QOS
         from gmrt_sim.graph_runner import controllers_of
@@ -393,7 +551,7 @@ class GraphLaunch:
                                         'mode': sc.graph.mode})}
         w = BagWriter(self.record, self.storage, custom)
         names = {s.name for s in specs}
-        topics = ['/clock']
+        topics = ['/clock', '/events']
         owners = {'plant': ['plant/measurement', 'plant/encoder', 'plant/state', 'plant/status'],
                   'drive': ['drive/current', 'drive/state', 'drive/applied_demand', 'drive/status'],
                   'position_loop': ['position_loop/demand', 'position_loop/status'],
@@ -403,12 +561,18 @@ class GraphLaunch:
         for n, ts in owners.items():
             if n in names:
                 topics += ts
+        for c in controllers_of(sc):       # every controller the drive listens to, ours or an outside one
+            if f'{c}/demand' not in topics:
+                topics.append(f'{c}/demand')
         for topic in topics:
-            mtype = MSG_TYPES[topic]
+            mtype = msg_type(topic)
             msg_cls = msg_class(mtype)
             fast = LOCKSTEP_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             status = STATUS_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             qos = status if topic.endswith('/status') else fast
+            if topic == '/events':
+                from gmrt_common.ros_node import EVENTS_QOS
+                qos = EVENTS_QOS
             if topic == '/clock':      # every tick in the bag: reliable and deep (the publisher is volatile)
                 qos = CLOCK_RECORD_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             w.add_topic(topic, mtype)
@@ -484,17 +648,19 @@ class GraphLaunch:
 
     def _monitor(self) -> int:
         end_ns = int(round(self.sc.duration * 1e9))
+        last_ns, last_move = self.sim_ns, time.monotonic()
         while True:
             if self.stop_requested:
                 self.t_end_wall = time.monotonic()
                 self.log(self.stop_reason)
-                return 0
+                return EXIT_OK
             dead = self.dead()
             if dead:
                 for n, code in dead:
-                    self.log(f'node {n} died (exit code {code}):\n{self.tail(n)}')
+                    how = f'killed by {signal.Signals(-code).name}' if code < 0 else f'exit code {code}'
+                    self.log(f'node {n} died ({how}); the end of its log:\n{self.tail(n) or "    (empty)"}')
                 self.stop_reason = f'node {dead[0][0]} died'
-                return 1
+                return EXIT_NODE_DIED
             if self.sim_ns >= end_ns:
                 self.t_end_wall = time.monotonic()
                 # let the last messages (drive state at the end, statuses) arrive
@@ -502,8 +668,36 @@ class GraphLaunch:
                 while time.monotonic() - t0 < 5.0 and time.monotonic() - self.last_msg_wall < 0.5:
                     time.sleep(0.05)
                 self.stop_reason = ''
-                return 0
+                return EXIT_OK
+            now = time.monotonic()
+            if self.sim_ns != last_ns:
+                last_ns, last_move = self.sim_ns, now
+            elif now - last_move > self.watchdog:
+                self.t_end_wall = last_move
+                self.stop_reason = f'stalled at {self.sim_ns / 1e9:.3f} s of sim time'
+                self.log(f'watchdog: sim time has not advanced for {now - last_move:.0f} s (at '
+                         f'{self.sim_ns / 1e9:.3f} s): {self.stall_cause()}; stopping the graph')
+                return EXIT_STALLED
             time.sleep(0.05)
+
+    def stall_cause(self) -> str:
+        """What the graph waits for: each waiting node's input, and the one whose publisher does not wait."""
+        waits = {n: st.waiting_for for n, st in self.statuses.items() if getattr(st, 'waiting_for', '')}
+        if not waits:
+            return 'no node reports what it waits for (a node stopped? SIGSTOP?)'
+        publisher = {'plant': 'plant', 'drive': 'drive', 'command': 'command_source', 'wind': 'wind',
+                     'recorder': 'gmrt up (recorder)'}
+        parts, root = [], None
+        for n, what in sorted(waits.items()):
+            topic = what.split(' ')[0]
+            owner = publisher.get(topic.split('/')[0], topic.split('/')[0])
+            parts.append(f'{n} waits for {what}')
+            if owner not in waits and root is None:
+                alive = owner in self.procs and self.procs[owner].poll() is None
+                root = (f'{topic} stalled: its publisher {owner} ' +
+                        ('is running but does not publish it (stopped with SIGSTOP? overloaded?)' if alive else
+                         'is not part of this graph or not running' if owner not in self.procs else 'has died'))
+        return (root + ' (' + '; '.join(parts) + ')') if root else '; '.join(parts)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -518,6 +712,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--fast', dest='pace', action='store_const', const=0.0, help='the same as --pace 0')
     ap.add_argument('--exchange-rate', type=float, metavar='HZ', help='override graph.exchange_rate')
     ap.add_argument('--run-dir', help='where the node params files and logs go (default: a temp dir)')
+    ap.add_argument('--domain', metavar='N', default='auto', help='ROS domain of the graph (default auto: the first '
+                    'free one, reserved while the run lasts; the run prints how to join it)')
+    ap.add_argument('--allow-faults', action='store_true', help='exit 0 even if the run had safety events or '
+                    'rejected inputs (they are still printed, recorded and summarised)')
+    ap.add_argument('--watchdog', type=float, metavar='S', help='stop the graph (exit 4) when sim time has not '
+                    'advanced for S wall seconds (default max(20, 3 x input_timeout + 5))')
+    ap.add_argument('--startup-timeout', type=float, default=60.0, metavar='S',
+                    help='wall seconds an outside controller (the scenario\'s controller, not a node of the '
+                    'graph) has to appear (default 60)')
     ap.add_argument('--verbose', '-v', action='store_true')
     args = ap.parse_args(argv)
     from gmrt_sim.graph_scenario import ScenarioError, load_scenario
@@ -541,7 +744,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.record and Path(args.record).exists():
         print(f'gmrt up: {args.record} exists already; choose a new bag name', file=sys.stderr)
         return 2
-    return GraphLaunch(sc, args.record, args.storage, args.run_dir, args.verbose).run()
+    domain = None
+    if args.domain != 'auto':
+        try:
+            domain = int(args.domain)
+            if not 0 <= domain <= 232:
+                raise ValueError
+        except ValueError:
+            print(f"gmrt up: --domain must be auto or a ROS domain ID 0..232 (0..101 everywhere), got "
+                  f"{args.domain!r}", file=sys.stderr)
+            return 2
+    for name in ('watchdog', 'startup_timeout'):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            print(f"gmrt up: --{name.replace('_', '-')} must be a positive number of seconds, got {v:g}",
+                  file=sys.stderr)
+            return 2
+    return GraphLaunch(sc, args.record, args.storage, args.run_dir, args.verbose, domain=domain,
+                       allow_faults=args.allow_faults, watchdog=args.watchdog,
+                       controller_timeout=args.startup_timeout).run()
 
 
 if __name__ == '__main__':

@@ -134,11 +134,11 @@ def test_sqlite3_storage(tmp_path):
     assert len(read_bag(tmp_path / 'bag')['drive/current']['t']) == 200
 
 
-def test_params_over_ros2_and_a_killed_node(tmp_path):
+def test_params_over_ros2_and_a_killed_node(tmp_path, ros_domain):
     """While the graph runs: ros2 param get/set (an invalid value refused); then SIGKILL the drive:
     gmrt up exits non-zero and the bag is finished and readable."""
     run = tmp_path / 'run'
-    up = Up(SCEN / 'sidereal_wind.yaml', '--record', tmp_path / 'bag', '--run-dir', run)
+    up = Up(SCEN / 'sidereal_wind.yaml', '--record', tmp_path / 'bag', '--run-dir', run, '--domain', ros_domain)
     assert up.wait_for('nodes up'), ''.join(up.lines)
     env = dict(os.environ)
     get = subprocess.run([ROS2, 'param', 'get', '/drive', 'controller'], capture_output=True, text=True, env=env,
@@ -247,11 +247,11 @@ DOCUMENTED_RATES = {'/clock': 100, '/plant/measurement': 200, '/drive/current': 
                     '/command/test_input': 20, '/wind/torque': 20, '/plant/status': 1}
 
 
-def test_outside_subscriber_sees_the_documented_rates(tmp_path):
+def test_outside_subscriber_sees_the_documented_rates(tmp_path, ros_domain):
     """`gmrt rates` (a plain rclpy subscriber in its own process, depth 10) on the default, paced graph:
     every topic at its documented sim-time rate, nothing dropped."""
     import json
-    up = Up(SCEN / 'sidereal_wind.yaml', '--duration', 60.0)
+    up = Up(SCEN / 'sidereal_wind.yaml', '--duration', 60.0, '--domain', ros_domain)
     try:
         assert up.wait_for('nodes up'), ''.join(up.lines)
         res = gmrt('rates', '--duration', 6.0, '--depth', 10, '--json', timeout=90)
@@ -268,11 +268,11 @@ def test_outside_subscriber_sees_the_documented_rates(tmp_path):
         assert r['dropped'] == 0, r
 
 
-def test_ros2_topic_echo_and_hz():
+def test_ros2_topic_echo_and_hz(ros_domain):
     """The shim's `ros2 topic echo --once` prints a message as YAML; `ros2 topic hz` a wall-clock rate
     (at the default pace, the sim rate: 200 Hz for plant/measurement, less only if the machine lags)."""
     import re
-    up = Up(SCEN / 'velocity_step.yaml', '--duration', 30.0)
+    up = Up(SCEN / 'velocity_step.yaml', '--duration', 30.0, '--domain', ros_domain)
     try:
         assert up.wait_for('nodes up'), ''.join(up.lines)
         # discovery of a new participant can take seconds on a loaded machine: allow it 20 s

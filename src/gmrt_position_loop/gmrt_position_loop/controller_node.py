@@ -94,6 +94,8 @@ class ControllerNode(GraphNode):
 
     def on_reference(self, m: Reference) -> None:
         t = stamp_ns(m.header.stamp)
+        if t % self.period and self.mode == 'lockstep':
+            return                       # a base tick that is not one of this controller's
         ok = self.ref_guard.check(m.position)
         if ok:
             self.last['ref'] = m.position
@@ -103,6 +105,8 @@ class ControllerNode(GraphNode):
 
     def on_applied(self, m: AppliedDemand) -> None:
         t = stamp_ns(m.header.stamp)
+        if (t + self.rates.tick) % self.period and self.mode == 'lockstep':
+            return                       # lockstep: only the tick before each of this controller's ticks counts
         ok = self.applied_guard.check(m.demand)
         if ok:
             self.last['applied'] = (m.controller, m.demand)

@@ -254,7 +254,7 @@ class DriveNode(GraphNode):
         if self.late['reported'] == 0 or now - self.late['at'] >= 1_000_000_000:
             n = self.late['count'] - self.late['reported']
             self.late.update(reported=self.late['count'], at=now)
-            self.emit('late_demand', 'fault', f'{self.logic.active}/demand',
+            self.emit('late_demand', 'info', f'{self.logic.active}/demand',
                       f'{self.logic.active}/demand for tick {t_ns / 1e9:.3f} s came '
                       + (f'{lateness * 1e3:.1f} ms after its tick' if lateness is not None else 'after its tick was over')
                       + f' (deadline: one exchange interval, {self.rates.exchange / 1e6:g} ms); '

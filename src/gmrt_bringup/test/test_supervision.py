@@ -1,0 +1,196 @@
+"""Runtime correctness and supervision of `gmrt up` (issues 10 and 11): unpaced runs that all re-simulate,
+graphs isolated by ROS domain, a watchdog, a lost controller met by a safe stop that completes, events
+printed and failing the exit status. No wall-clock bound anywhere: only what the data say."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gmrt_bringup.bag import read_bag
+from gmrt_bringup.determinism import bags_equal, busy_loops, data_topics
+from gmrt_bringup.replay import replay
+
+ROOT = Path(__file__).resolve().parents[3]
+SCEN = ROOT / 'config' / 'scenarios'
+ROS2 = str(ROOT / 'bin' / 'ros2')
+
+from test_processes import Up, gmrt   # noqa: E402  (the same helpers)
+
+
+@pytest.fixture(scope='module')
+def ros():
+    import rclpy
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def scenario(tmp_path, base: str, **changes) -> Path:
+    """A copy of a scenario with changed keys (graph keys merged), its params path made absolute."""
+    d = yaml.safe_load((SCEN / base).read_text())
+    d['params'] = str((SCEN / d['params']).resolve())
+    graph = changes.pop('graph', {})
+    d.update(changes)
+    d['graph'] = {**d.get('graph', {}), **graph}
+    out = tmp_path / f'{d["name"]}.yaml'
+    out.write_text(yaml.safe_dump(d, sort_keys=False))
+    return out
+
+
+def test_unpaced_runs_all_resimulate_also_loaded(tmp_path):
+    """The check `gmrt bench determinism --runs 20` makes, smaller: unpaced runs (two of them with both cores
+    kept busy beside them) each re-simulate bit-identically and equal the first bag field by field."""
+    first = None
+    for i in range(4):
+        load = busy_loops(2) if i >= 2 else []
+        try:
+            res = gmrt('up', SCEN / 'velocity_step.yaml', '--fast', '--duration', 2.0, '--record', tmp_path / f'r{i}')
+        finally:
+            for p in load:
+                p.kill()
+                p.wait()
+        assert res.returncode == 0, res.stderr
+        _, _, rows, _ = replay(tmp_path / f'r{i}')
+        assert all(r['identical'] for r in rows), [r for r in rows if not r['identical']]
+        data = data_topics(read_bag(tmp_path / f'r{i}'))
+        first = first or data
+        assert bags_equal(first, data) == []
+
+
+def test_sources_pace_on_the_encoder_when_clock_ticks_are_lost(ros):
+    """The cause of the non-re-simulating runs: the command source had missed every /clock tick (volatile,
+    published before its reader matched), so it never published the chunk for 1.05 s and the drive took
+    0 V after 5 s. Now it also follows the transient-local encoder samples: no /clock at all, and it still
+    publishes 1 s ahead of the plant."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from gmrt_bringup.up import make_inprocess, node_specs
+    from gmrt_common.ros_node import LOCKSTEP_QOS, stamp
+    from gmrt_msgs.msg import Measurement, TestInput
+    from gmrt_sim.graph_scenario import load_scenario
+    sc = load_scenario(SCEN / 'velocity_step.yaml')
+    src = make_inprocess(next(s for s in node_specs(sc) if s.name == 'command_source'))
+    io = Node('fake_plant')
+    pub = io.create_publisher(Measurement, 'plant/encoder', LOCKSTEP_QOS)
+    got = []
+    io.create_subscription(TestInput, 'command/test_input', got.append, LOCKSTEP_QOS)
+    ex = SingleThreadedExecutor()
+    ex.add_node(src)
+    ex.add_node(io)
+    for k in range(0, 220, 10):         # encoder samples at the base ticks up to 1.05 s; never a /clock
+        m = Measurement(step=k)
+        m.header.stamp = stamp(k * 5_000_000)
+        pub.publish(m)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 3.0 and (not got or got[-1].header.stamp.sec < 2):
+        ex.spin_once(timeout_sec=0.05)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec / 1e9 for m in got]
+    assert max(stamps) == pytest.approx(2.05)      # 1 s ahead of the last encoder sample
+    for n in (src, io):
+        ex.remove_node(n)
+        n.destroy_node()
+
+
+def test_two_graphs_at_once_equal_a_lone_run(tmp_path, ros_domain):
+    """Two `gmrt up` of one scenario at the same time: each on its own ROS domain, both finish, and each bag
+    equals a lone run's."""
+    lone = gmrt('up', SCEN / 'velocity_step.yaml', '--fast', '--duration', 2.0, '--record', tmp_path / 'lone')
+    assert lone.returncode == 0, lone.stderr
+    ups = [Up(SCEN / 'velocity_step.yaml', '--fast', '--duration', 2.0, '--record', tmp_path / n) for n in 'ab']
+    outs = [u.finish(timeout=240) for u in ups]
+    domains = []
+    for rc, err in outs:
+        assert rc == 0, err
+        domains.append(int(re.search(r'ROS domain (\d+)', err).group(1)))
+    assert len(set(domains)) == 2
+    ref = data_topics(read_bag(tmp_path / 'lone'))
+    for n in 'ab':
+        assert bags_equal(ref, data_topics(read_bag(tmp_path / n))) == []
+
+
+def test_param_set_reaches_only_its_graph_and_a_second_graph_is_refused(tmp_path, ros_domain):
+    env = dict(os.environ)
+    mine = Up(SCEN / 'position_step.yaml', '--duration', 60.0, '--domain', ros_domain, '--allow-faults')
+    other = Up(SCEN / 'position_step.yaml', '--duration', 60.0, '--allow-faults')
+    try:
+        assert mine.wait_for('nodes up') and other.wait_for('nodes up'), ''.join(mine.lines + other.lines)
+        dom = int(re.search(r'ROS domain (\d+)', ''.join(other.lines)).group(1))
+        assert dom != ros_domain
+        # a third graph on the session's domain is refused, naming the nodes that run there
+        third = gmrt('up', SCEN / 'position_step.yaml', '--domain', ros_domain, '--duration', 1.0)
+        assert third.returncode == 2 and 'already run on ROS domain' in third.stderr, third.stderr
+        ok = subprocess.run([ROS2, 'param', 'set', '/drive', 'controller', 'lqg'], capture_output=True, text=True,
+                            env=env, timeout=60)
+        assert ok.returncode == 0, ok.stdout + ok.stderr
+        env_other = {**env, 'ROS_DOMAIN_ID': str(dom)}
+        get = subprocess.run([ROS2, 'param', 'get', '/drive', 'controller'], capture_output=True, text=True,
+                             env=env_other, timeout=60)
+        assert 'String value is: position_loop' in get.stdout, get.stdout + get.stderr
+        get = subprocess.run([ROS2, 'param', 'get', '/drive', 'controller'], capture_output=True, text=True,
+                             env=env, timeout=60)
+        assert 'String value is: lqg' in get.stdout, get.stdout + get.stderr
+    finally:
+        for u in (mine, other):
+            u.p.send_signal(signal.SIGINT)
+        for u in (mine, other):
+            u.finish(timeout=120)
+
+
+def test_watchdog_names_the_stalled_input(tmp_path):
+    """SIGSTOP of the plant: sim time stops; the watchdog stops the graph (exit 4) and names the input."""
+    run = tmp_path / 'run'
+    up = Up(SCEN / 'velocity_step.yaml', '--duration', 60.0, '--run-dir', run, '--watchdog', 6)
+    assert up.wait_for('nodes up'), ''.join(up.lines)
+    time.sleep(1.0)
+    pids = yaml.safe_load((run / 'pids.yaml').read_text())
+    os.kill(pids['plant'], signal.SIGSTOP)
+    rc, err = up.finish(timeout=120)
+    assert rc == 4, err
+    assert 'watchdog' in err and 'plant/measurement stalled: its publisher plant is running' in err, err
+
+
+@pytest.mark.parametrize('victim,sig', [('position_loop', signal.SIGKILL), ('lqg', signal.SIGSTOP)])
+def test_lost_controller_safe_stop_completes(tmp_path, victim, sig):
+    """The active controller killed (position loop: 100 ms period on the 50 ms base tick) or stopped (LQG:
+    period = base tick) mid-run in lockstep: the demand ramps to zero and stays there (latched, never
+    toggling back), the dish stops within the ramp's stopping distance, and `gmrt up` prints the safety
+    event and exits 3."""
+    sc = scenario(tmp_path, 'position_step.yaml', controller=victim, duration=30.0,
+                  graph={'input_timeout': 1.0, 'pace': 2.0})
+    run = tmp_path / 'run'
+    up = Up(sc, '--record', tmp_path / 'bag', '--run-dir', run)
+    assert up.wait_for('nodes up'), ''.join(up.lines)
+    time.sleep(4.0)                       # ~8 s of sim time: the dish is moving towards the 1 deg step
+    pids = yaml.safe_load((run / 'pids.yaml').read_text())
+    os.kill(pids[victim], sig)
+    rc, err = up.finish(timeout=240)
+    assert rc == 3, err
+    assert 'SAFETY safe_stop' in err and f'{victim}/demand' in err, err
+    bag = read_bag(tmp_path / 'bag')
+    ad = bag['drive/applied_demand']
+    who = list(ad['controller'])
+    k = who.index('safe_stop')
+    assert set(who[k:]) == {'safe_stop'}, 'the safe stop must latch'
+    level = np.asarray(ad['demand'][k:], float)
+    assert np.all(np.diff(np.abs(level)) <= 1e-12) and level[-1] == 0.0
+    ps = bag['plant/state']
+    t = ps['t']
+    t_stop = ad['t'][k]
+    zero = t_stop + abs(level[0]) / 2.0 + 3.0            # ramp at 2 V/s, then 3 s for the loop to settle
+    assert np.abs(ps['omega_c'][t > zero]).max() < 1e-4  # rad/s: the dish stands still
+    from gmrt_common.params import load_params
+    from gmrt_velocity_loop.safe_stop import stopping_angle
+    p = load_params(ROOT / 'config' / 'azimuth.yaml')
+    w_per_v = p.limits.speed_max / 10.0                  # rad/s of motor per volt (10 V = speed_max)
+    gear = abs(ps['theta_m'][-1] - ps['theta_m'][t >= t_stop][0]) / max(
+        abs(ps['theta_c'][-1] - ps['theta_c'][t >= t_stop][0]), 1e-12)
+    motor_travel = abs(ps['theta_m'][-1] - ps['theta_m'][t >= t_stop][0])
+    assert motor_travel <= stopping_angle(level[0], 2.0, w_per_v, lag=0.5) * 1.05 + 1e-3, (motor_travel, gear)
