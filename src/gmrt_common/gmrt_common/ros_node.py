@@ -213,12 +213,15 @@ class GraphNode(Node):
                 return f'normal scheduling (SCHED_FIFO refused: {exc})'
 
     # --------------------------------------------------------------- status
-    def make_status(self, msg_type, topic: str) -> None:
-        from gmrt_msgs.msg import Event
+    def make_status(self, msg_type, topic: str, event_type=None) -> None:
+        """The node's status publisher (type gmrt_msgs/Status) and, with `event_type` (gmrt_msgs/Event), its
+        /events publisher (the types are passed in: this package sits below gmrt_msgs' users)."""
+        Event = event_type
         self.status_pub = self.create_publisher(msg_type, topic, STATUS_QOS)
         self._status_type = msg_type
-        self._event_pub = self.create_publisher(Event, EVENTS_TOPIC, EVENTS_QOS)
-        self._event_type = Event
+        if Event is not None:
+            self._event_pub = self.create_publisher(Event, EVENTS_TOPIC, EVENTS_QOS)
+            self._event_type = Event
         self.create_timer(1.0, self._report_waiting)
 
     # --------------------------------------------------------------- events

@@ -26,7 +26,7 @@ from gmrt_common.graph import TOPICS, ControllerHost, controller_meas, controlle
 from gmrt_common.graph import InputGuard, offer
 from gmrt_common.ros_node import (LOCKSTEP_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
                                   stamp, stamp_ns)
-from gmrt_msgs.msg import AppliedDemand, Demand, DriveState, Measurement, Reference, Status
+from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveState, Measurement, Reference, Status
 
 __all__ = ['ControllerNode', 'main']
 
@@ -53,7 +53,7 @@ class ControllerNode(GraphNode):
         self.z_guard = InputGuard(TOPICS['drive_state'], -1e6, 1e6, 'V')
         self.input_guards = [self.enc_guard, self.tacho_guard, self.ref_guard, self.applied_guard, self.z_guard]
         self.pub = self.create_publisher(Demand, demand_topic(name), LOCKSTEP_QOS)
-        self.make_status(Status, f'{name}/status')
+        self.make_status(Status, f'{name}/status', Event)
         self.enc: dict[int, tuple] = {}
         self.ref: dict[int, float] = {}
         self.applied: dict[int, tuple[str, float]] = {}
