@@ -49,13 +49,23 @@ def recorded_inputs(bag: dict, rates) -> dict:
         out['wind'] = {int(i): float(v) for i, v in zip(w['index'], w['torque'])}
     ad = bag.get('drive/applied_demand')
     if ad is not None and len(ad['t']):
-        sw, prev = [], ad['controller'][0]
+        sw, stops, prev = [], {}, ad['controller'][0]
         for t, c in zip(ad['t'], ad['controller']):
+            t_ns = int(round(t * 1e9))
+            if c == 'safe_stop' and prev != 'safe_stop':
+                stops[t_ns] = 'stop'
+            elif c != 'safe_stop' and prev == 'safe_stop':
+                stops[t_ns] = 'reset'
             if c != prev and c != 'safe_stop':
                 sw.append((float(t), str(c)))
             prev = c
         out['switches'] = tuple(sw)
-        out['initial_controller'] = str(ad['controller'][0])
+        out['safe_stops'] = stops
+        first = next((str(c) for c in ad['controller'] if c != 'safe_stop'), None)
+        out['initial_controller'] = str(ad['controller'][0]) if ad['controller'][0] != 'safe_stop' else first
+    # every controller's recorded demand: replay feeds those it cannot run (an outside controller) open-loop
+    out['demands'] = {t.rsplit('/', 1)[0]: {int(round(tt * 1e9)): float(v) for tt, v in zip(d['t'], d['demand'])}
+                      for t, d in bag.items() if t.endswith('/demand') and 'demand' in d}
     return out
 
 
@@ -129,8 +139,14 @@ def replay(bag_path: str | Path, against: str | None = None) -> tuple[dict, dict
     if 'initial_controller' in inputs:
         sc = sc.with_(controller=inputs['initial_controller'] if inputs['initial_controller'] != 'safe_stop'
                       else sc.controller)
+    runnable = {c for c in ('position_loop', 'lqg') if sc.has(c)}
+    fed = sorted(c for c in inputs.get('demands', {}) if c not in runnable)
+    inputs['fed'] = fed
     sim = GraphRunner(sc, inputs=inputs).run()
-    return rec, sim, compare_results(rec, sim), sc
+    rows = compare_results(rec, sim)
+    for r in rows:
+        r['fed'] = r['topic'].rsplit('/', 1)[0] in fed and r['topic'].endswith('/demand')
+    return rec, sim, rows, sc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,6 +162,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     what = f'against {args.against}' if args.against else 'with its own parameter set'
     print(f'replay of {args.bag} ({sc.name}, {sc.duration:g} s) {what}:')
+    fed = sorted({r['topic'].rsplit('/', 1)[0] for r in rows if r.get('fed')})
+    if fed:
+        print(f'  {", ".join(fed)}: not a controller gmrt replay can run; its recorded demand is fed to the drive '
+              f'open-loop (the plant and drive are re-simulated, the controller is not)')
     print(format_rows(rows))
     same = all(r['identical'] for r in rows)
     print('\nre-simulation is bit-identical to the recording' if same else

@@ -68,6 +68,8 @@ def _nest(flat: dict) -> dict:
 
 #: exit statuses of `gmrt up`
 EXIT_OK, EXIT_NODE_DIED, EXIT_SETUP, EXIT_FAULTS, EXIT_STALLED = 0, 1, 2, 3, 4
+#: nodes whose death the graph survives (the drive's safe stop meets a lost controller)
+CONTROLLER_NODES = ('position_loop', 'lqg')
 #: event severities that fail a run (unless --allow-faults)
 FAILING = ('safety', 'fault')
 
@@ -232,6 +234,7 @@ class GraphLaunch:
         self.events: list = []
         self.event_counts: dict[tuple[str, str], int] = {}
         self.lock = None
+        self.gone: set[str] = set()      # controller nodes that died (the run goes on without them)
         self.record = record
         self.storage = storage
         self.run_dir = Path(run_dir or tempfile.mkdtemp(prefix=f'gmrt-up-{sc.name}-'))
@@ -654,21 +657,26 @@ class GraphLaunch:
                 self.t_end_wall = time.monotonic()
                 self.log(self.stop_reason)
                 return EXIT_OK
-            dead = self.dead()
-            if dead:
-                for n, code in dead:
-                    how = f'killed by {signal.Signals(-code).name}' if code < 0 else f'exit code {code}'
-                    self.log(f'node {n} died ({how}); the end of its log:\n{self.tail(n) or "    (empty)"}')
-                self.stop_reason = f'node {dead[0][0]} died'
+            dead = [(n, c) for n, c in self.dead() if n not in self.gone]
+            for n, code in dead:
+                how = f'killed by {signal.Signals(-code).name}' if code < 0 else f'exit code {code}'
+                self.log(f'node {n} died ({how}); the end of its log:\n{self.tail(n) or "    (empty)"}')
+                self.gone.add(n)
+            core = [n for n, _ in dead if n not in CONTROLLER_NODES]
+            if core:
+                self.stop_reason = f'node {core[0]} died'
                 return EXIT_NODE_DIED
+            if dead:     # a controller: the drive meets its silence with the safe stop; the run goes on
+                self.log(f'the graph runs on without {", ".join(n for n, _ in dead)} (the drive\'s safe stop '
+                         f'takes over if it was the active controller)')
             if self.sim_ns >= end_ns:
                 self.t_end_wall = time.monotonic()
                 # let the last messages (drive state at the end, statuses) arrive
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < 5.0 and time.monotonic() - self.last_msg_wall < 0.5:
                     time.sleep(0.05)
-                self.stop_reason = ''
-                return EXIT_OK
+                self.stop_reason = '' if not self.gone else f'node {sorted(self.gone)[0]} died'
+                return EXIT_OK if not self.gone else EXIT_NODE_DIED
             now = time.monotonic()
             if self.sim_ns != last_ns:
                 last_ns, last_move = self.sim_ns, now

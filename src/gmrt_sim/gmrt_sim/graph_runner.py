@@ -183,6 +183,10 @@ class GraphRunner:
         n_int = int(math.ceil(round(sc.duration * 1e9) / r.exchange - 1e-9))
         applied_prev = None
         next_wind = 0
+        #: replay: the recorded demands of controllers this process cannot run (fed open-loop), and the
+        #: recorded safe stops (a wall-clock decision of the drive) and their resets, by tick
+        fed = {c: d for c, d in self.inputs.get('demands', {}).items() if c not in hosts}
+        stops = dict(self.inputs.get('safe_stops', {}))
 
         def drive_state_row(t_ns: int, k: int) -> None:
             d = drive.core.state_dict()
@@ -225,7 +229,15 @@ class GraphRunner:
                     u = host.tick(t, ref, meas, applied_prev)
                     demands[c] = u
                     rec.add(demand_topic(c), t_ns, j, u, c, host.active)
+                for c, recorded in fed.items():
+                    if t_ns % periods[c] == 0 and t_ns in recorded:
+                        demands[c] = recorded[t_ns]
+                        rec.add(demand_topic(c), t_ns, j, recorded[t_ns], c, False)
+                if stops.get(t_ns) == 'reset':
+                    drive.reset_safe_stop()
                 active = drive.controller_for_tick(t_ns)
+                if stops.get(t_ns) == 'stop':
+                    drive.enter_safe_stop('recorded safe stop', t_ns)
                 value, who, fault = drive.begin_tick(t_ns, demands.get(active))
                 rec.add(TOPICS['applied'], t_ns, j, value, who, drive.silent, fault, drive.rejected_demands)
                 applied_prev = (who, value)
