@@ -13,6 +13,10 @@ transient-local plant/encoder samples, which a late reader gets too), so it neve
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('command_source')   # Ctrl-C while the imports below load: one line, no traceback
+
 import yaml
 
 from gmrt_common import yamlio

@@ -32,6 +32,10 @@ triggers the safe stop.
 """
 from __future__ import annotations
 
+from gmrt_common.startup import quiet_interrupt
+
+quiet_interrupt('drive')   # Ctrl-C while the imports below load: one line, no traceback
+
 import gc
 import time
 
