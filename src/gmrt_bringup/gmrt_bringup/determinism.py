@@ -78,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     load = busy_loops(args.load)
     rows, first = [], None
+    interrupted = False
     t0 = time.monotonic()
     try:
         with Progress('determinism', total=args.runs) as bar:
@@ -104,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
                     row['stderr'] = res.stderr[-2000:]
                 rows.append(row)
                 bar.update(i + 1, f'run {i + 1}')
+    except KeyboardInterrupt:
+        print(f'gmrt bench determinism: interrupted after {len(rows)} of {args.runs} runs', file=sys.stderr)
+        interrupted = True
     finally:
         for p in load:
             p.kill()
@@ -126,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({'scenario': args.scenario, 'load': args.load, 'runs': rows,
                                                'load_average': load_avg, 'seconds': total}, indent=2))
+    if interrupted:
+        return 130
     return 0 if ok_sim == ok_eq == ok_exit == len(rows) else 1
 
 

@@ -273,7 +273,8 @@ def test_outside_subscriber_sees_the_documented_rates(tmp_path, ros_domain):
 def test_ros2_topic_echo_and_hz(ros_domain):
     """The shim's `ros2 topic echo --once` prints a message as YAML; `ros2 topic hz` a wall-clock rate (at the
     default pace about the sim rate, 200 Hz for plant/measurement; a wall-clock figure, so not bounded here)."""
-    up = Up(SCEN / 'velocity_step.yaml', '--duration', 30.0, '--domain', ros_domain)
+    # long enough that the graph still runs after two discoveries of up to 20 s each (stopped below)
+    up = Up(SCEN / 'velocity_step.yaml', '--duration', 300.0, '--domain', ros_domain)
     try:
         assert up.wait_for('nodes up'), ''.join(up.lines)
         # discovery of a new participant can take seconds on a loaded machine: allow it 20 s
