@@ -573,7 +573,8 @@ class GraphLaunch:
     def _make_recorder(self, node, specs):
         from gmrt_bringup.bag import BagWriter, custom_yaml, msg_class, msg_type, project_version
         from rosgraph_msgs.msg import Clock
-        from gmrt_common.ros_node import CLOCK_RECORD_QOS, LOCKSTEP_QOS, PROGRESS_QOS, REALTIME_SUB_QOS, STATUS_QOS
+        from gmrt_common.ros_node import (CLOCK_RECORD_QOS, LOCKSTEP_SUB_QOS, PROGRESS_QOS,
+                                          REALTIME_SUB_QOS, STATUS_QOS)
         from gmrt_sim.graph_runner import controllers_of
         sc = self.sc
         custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
@@ -598,7 +599,7 @@ class GraphLaunch:
         for topic in topics:
             mtype = msg_type(topic)
             msg_cls = msg_class(mtype)
-            fast = LOCKSTEP_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
+            fast = LOCKSTEP_SUB_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             status = STATUS_QOS if sc.graph.mode == 'lockstep' else REALTIME_SUB_QOS
             qos = status if topic.endswith('/status') else fast
             if topic == '/events':

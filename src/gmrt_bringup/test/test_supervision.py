@@ -197,3 +197,75 @@ def test_lost_controller_safe_stop_completes(tmp_path, victim, sig):
         abs(ps['theta_c'][-1] - ps['theta_c'][t >= t_stop][0]), 1e-12)
     motor_travel = abs(ps['theta_m'][-1] - ps['theta_m'][t >= t_stop][0])
     assert motor_travel <= stopping_angle(level[0], 2.0, w_per_v, lag=0.5) * 1.05 + 1e-3, (motor_travel, gear)
+
+
+FLOODED = ('drive/current', 'plant/measurement', 'position_loop/demand', 'wind/torque')
+
+
+def test_hostile_flood_leaves_the_run_bit_identical(tmp_path, ros_domain):
+    """Issue 10 item 3: a hostile publisher beside the graph floods its input topics (about 1000 bad
+    messages/s: NaN, Inf, 1e300, wrong lengths and dt, mismatched, stale and future stamps, off-grid demand
+    stamps, a wrong controller field). Every node rejects them: the physics and every topic the flood does
+    not touch equal a clean run's bit for bit, the flooded bag re-simulates bit-identically, and `gmrt up`'s
+    summary counts the rejections per node and topic (and, rejections being faults, exits 3)."""
+    args = (SCEN / 'sidereal_wind.yaml', '--fast', '--duration', 3.0)
+    clean = gmrt('up', *args, '--record', tmp_path / 'clean')
+    assert clean.returncode == 0, clean.stderr
+    counts = tmp_path / 'sent.txt'
+    flood = subprocess.Popen([sys.executable, str(Path(__file__).with_name('hostile_publisher.py')), '1000',
+                              str(counts)], env={**os.environ, 'ROS_DOMAIN_ID': str(ros_domain)})
+    try:
+        time.sleep(2.0)        # the flood is on before the graph starts
+        res = gmrt('up', *args, '--domain', ros_domain, '--record', tmp_path / 'flood')
+    finally:
+        flood.send_signal(signal.SIGINT)
+        flood.wait(timeout=60)
+    sent = eval(counts.read_text())      # noqa: S307 - our own repr of a dict of ints
+    assert res.returncode == 3, res.stderr
+    a, b = data_topics(read_bag(tmp_path / 'clean')), data_topics(read_bag(tmp_path / 'flood'))
+    untouched = {t for t in a if t not in FLOODED}
+    assert {'plant/state', 'drive/state', 'drive/applied_demand', 'plant/encoder'} <= untouched
+    # drive/applied_demand.rejected counts the rejected demand messages so far: the flood's own count
+    flooded_count = a['drive/applied_demand'].pop('rejected'), b['drive/applied_demand'].pop('rejected')
+    assert not flooded_count[0].any() and flooded_count[1][-1] > 0
+    assert bags_equal({t: a[t] for t in untouched}, {t: b[t] for t in untouched}) == []
+    _, _, rows, _ = replay(tmp_path / 'flood')
+    assert rows and all(r['identical'] for r in rows), [r for r in rows if not r['identical']]
+    # the summary: rejected counts per node and topic, each at most what was sent there
+    table = dict(((m.group(1), m.group(2)), int(m.group(3))) for m in
+                 re.finditer(r'^\s+(plant|drive)\s+(\S+)\s+(\d+)$', res.stderr, re.M))
+    for node, topic in (('plant', 'drive/current'), ('drive', 'plant/measurement'),
+                        ('drive', 'position_loop/demand'), ('plant', 'wind/torque')):
+        n = next((v for (nd, tp), v in table.items() if nd == node and tp.startswith(topic)), 0)
+        assert 0 < n <= sent[topic], (node, topic, n, sent, res.stderr[-3000:])
+
+
+def test_interlock_trip_and_current_limit_reported_by_up_replay_and_compare(tmp_path):
+    """Issue 10 item 6: the elevation axis 0.3 deg above its lower final limit, a 1 deg step down, the
+    plant's hardware current limit at 20 A. `gmrt up` prints the trip (SAFETY, exit 3) and the limit hits
+    (info) as they happen and summarises them; `gmrt replay` re-simulates the bag bit-identically, names
+    both in the recording and the re-simulation and exits 1 (a trip); `gmrt compare` names them too."""
+    import math
+    start = math.radians(15.3)
+    sc = scenario(tmp_path, 'position_step.yaml', name='final_limit_trip', duration=4.0, theta0=start,
+                  params=str((ROOT / 'config' / 'elevation.yaml').resolve()),
+                  reference={'kind': 'step', 'start': start, 'amplitude': -math.radians(1.0), 't0': 0.5},
+                  graph={'current_limit': 20.0})
+    res = gmrt('up', sc, '--fast', '--record', tmp_path / 'bag')
+    assert res.returncode == 3, res.stderr
+    assert re.search(r'plant\s+SAFETY interlock: interlock tripped at [\d.]+ s: final limit LOW', res.stderr), \
+        res.stderr
+    assert re.search(r'plant\s+info\s+limit: current limit 20 A hit', res.stderr), res.stderr
+    assert re.search(r'events: .*interlock safety x1.*limit info x\d+|events: .*limit info x\d+.*interlock '
+                     r'safety x1', res.stderr), res.stderr
+    rep = gmrt('replay', tmp_path / 'bag')
+    assert rep.returncode == 1, rep.stdout + rep.stderr
+    assert 're-simulation is bit-identical to the recording' in rep.stdout, rep.stdout
+    for who in ('recording', 're-simulation'):
+        assert re.search(rf'safety: {who}: final limit LOW tripped .* at t = [\d.]+ s at axis angle 15 deg',
+                         rep.stdout), rep.stdout
+        assert f'safety: {who}: current limit hit' in rep.stdout, rep.stdout
+    cmp = gmrt('compare', tmp_path / 'bag', tmp_path / 'bag')
+    assert cmp.returncode == 1, cmp.stdout + cmp.stderr
+    assert 'safety: A: final limit LOW tripped' in cmp.stdout and 'safety: B: current limit hit' in cmp.stdout, \
+        cmp.stdout

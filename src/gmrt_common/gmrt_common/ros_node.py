@@ -30,7 +30,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
-__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'EVENTS_QOS', 'PROGRESS_QOS',
+__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'LOCKSTEP_SUB_QOS', 'STATUS_QOS', 'EVENTS_QOS', 'PROGRESS_QOS',
            'EVENTS_TOPIC', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'CLOCK_RECORD_QOS',
            'REALTIME_SUB_QOS', 'run_node', 'ConfigError',
            'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
@@ -40,6 +40,12 @@ __all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'STATUS_QOS', 'EVEN
 #: plant parameter wait_for_recorder)
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: how the lockstep nodes (and the recorder) read those topics: keep all. A reader's KEEP_LAST queue is
+#: a ring: a flood of bad messages beside the graph (each rejected on arrival) pushed the one valid
+#: message of a step out of it before the node took it, and the lockstep graph waited for it for ever.
+#: With KEEP_ALL nothing a reader has not taken is dropped (a full reader makes the writers resend).
+LOCKSTEP_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: /clock is published reliable (any subscriber matches) and read best effort by the graph (ROS's
 #: clock QoS): a reliable reader that falls behind makes a reliable writer wait, and the plant must not

@@ -29,18 +29,12 @@ from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, offer
-from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, PROGRESS_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
+from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, PROGRESS_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, DriveCurrent, Measurement, PlantState, Status, WindTorque
-from gmrt_plant.plant_core import (INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_HIGH, INTERLOCK_FINAL_LIMIT_LOW,
-                                   INTERLOCK_OVERSPEED, PlantLogic)
+from gmrt_plant.interlocks import LATCHED, describe
+from gmrt_plant.plant_core import INTERLOCK_CURRENT_LIMIT, PlantLogic
 
-_LATCHED_NAMES = ((INTERLOCK_OVERSPEED, 'overspeed'), (INTERLOCK_FINAL_LIMIT_LOW, 'final limit (low end of travel)'),
-                  (INTERLOCK_FINAL_LIMIT_HIGH, 'final limit (high end of travel)'))
-
-
-def interlock_names(bits: int) -> str:
-    return ', '.join(name for bit, name in _LATCHED_NAMES if bits & bit) or f'bits {bits}'
 
 __all__ = ['PlantNode', 'main']
 
@@ -80,9 +74,9 @@ class PlantNode(GraphNode):
         self.wind_window = int(60 * 1_000_000_000 // self.rates.wind) + 1
         self.tripped = 0
         self.limit_hits, self.limit_reported, self.limit_count_reported = 0, -1, 0
-        self.hot = [self.create_subscription(DriveCurrent, TOPICS['current'], self.on_current, LOCKSTEP_QOS)]
+        self.hot = [self.create_subscription(DriveCurrent, TOPICS['current'], self.on_current, LOCKSTEP_SUB_QOS)]
         if self.wind_input:
-            self.hot.append(self.create_subscription(WindTorque, TOPICS['wind'], self.on_wind, LOCKSTEP_QOS))
+            self.hot.append(self.create_subscription(WindTorque, TOPICS['wind'], self.on_wind, LOCKSTEP_SUB_QOS))
         self.recorder_lag = self.node_param(
             'recorder_lag', 0.0, 'lockstep: wait while the recorder (topic recorder/progress) is more than this '
             'much sim time behind, so that it loses nothing (0: do not wait)', 's', 0.0, 60.0)
@@ -192,13 +186,13 @@ class PlantNode(GraphNode):
                           f'hit: the applied current is clamped ({self.limit_hits} intervals so far)', t,
                           count=self.limit_hits - self.limit_count_reported)
                 self.limit_reported, self.limit_count_reported = t, self.limit_hits
-        now = raw & (INTERLOCK_OVERSPEED | INTERLOCK_FINAL_LIMIT_LOW | INTERLOCK_FINAL_LIMIT_HIGH)
+        now = raw & LATCHED
         if now != self.tripped:
             new = now & ~self.tripped
             t = self.logic.k * self.rates.exchange
             if new:
                 self.emit('interlock', 'safety', '', f'interlock tripped at {t / 1e9:.3f} s: '
-                          f'{interlock_names(new)} (latched: drive current cut, brake on; '
+                          f'{describe(new)} (latched: drive current cut, brake on; '
                           f'ros2 param set /plant reset_interlocks true)', t)
             elif not now:
                 self.emit('interlock_reset', 'info', '', f'interlocks reset at {t / 1e9:.3f} s', t)

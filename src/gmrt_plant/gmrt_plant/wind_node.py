@@ -15,7 +15,7 @@ quiet_interrupt('wind')   # Ctrl-C while the imports below load: one line, no tr
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, seconds
-from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
+from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
                                   stamp_ns)
 from gmrt_msgs.msg import Event, Measurement, Status, WindTorque
 from gmrt_plant.wind import WindCore
@@ -41,7 +41,7 @@ class WindNode(GraphNode):
         self.create_subscription(Clock, '/clock', lambda m: self.publish_until(stamp_ns(m.clock)), CLOCK_SUB_QOS)
         if self.mode == 'lockstep':      # as the command source: a late reader of /clock misses ticks
             self.create_subscription(Measurement, TOPICS['encoder'],
-                                     lambda m: self.publish_until(stamp_ns(m.header.stamp)), LOCKSTEP_QOS)
+                                     lambda m: self.publish_until(stamp_ns(m.header.stamp)), LOCKSTEP_SUB_QOS)
         self.publish_until(0)
 
     def publish_until(self, now_ns: int) -> None:

@@ -23,7 +23,7 @@ from gmrt_common import yamlio
 from rosgraph_msgs.msg import Clock
 
 from gmrt_common.graph import TOPICS, reference_at, test_chunk
-from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
+from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, Measurement, Reference, Status, TestInput
 from gmrt_position_loop.commands import from_spec
@@ -57,7 +57,7 @@ class CommandNode(GraphNode):
             # /clock is volatile: ticks published before this reader matched are lost, and a plant waiting
             # for a chunk publishes no more of them; the encoder samples (transient-local) reach a late
             # reader too, so the lockstep graph never waits on a clock tick that this node missed
-            self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, LOCKSTEP_QOS)
+            self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, LOCKSTEP_SUB_QOS)
         self.publish_until(0)
 
     def on_clock(self, msg: Clock) -> None:

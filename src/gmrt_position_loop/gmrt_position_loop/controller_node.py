@@ -28,7 +28,7 @@ import time
 
 from gmrt_common.graph import TOPICS, ControllerHost, controller_meas, controller_period, demand_topic, seconds
 from gmrt_common.graph import InputGuard, offer
-from gmrt_common.ros_node import (LOCKSTEP_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
+from gmrt_common.ros_node import (LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
                                   stamp, stamp_ns)
 from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveState, Measurement, Reference, Status
 
@@ -67,7 +67,7 @@ class ControllerNode(GraphNode):
                          'dstate': TOPICS['drive_state']}
         self.next_tick = 0
         self.t_start = time.monotonic()
-        qos = LOCKSTEP_QOS if self.mode == 'lockstep' else REALTIME_SUB_QOS
+        qos = LOCKSTEP_SUB_QOS if self.mode == 'lockstep' else REALTIME_SUB_QOS
         self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, qos)
         self.create_subscription(Reference, TOPICS['reference'], self.on_reference, qos)
         self.create_subscription(AppliedDemand, TOPICS['applied'], self.on_applied, qos)

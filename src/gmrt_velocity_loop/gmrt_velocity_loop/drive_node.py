@@ -43,7 +43,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 
 from gmrt_common.graph import TOPICS, demand_topic, offer
-from gmrt_common.ros_node import (LOCKSTEP_QOS, ConfigError, GraphNode, float_array, graph_rates_param, run_node,
+from gmrt_common.ros_node import (LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, ConfigError, GraphNode, float_array, graph_rates_param, run_node,
                                   spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveCurrent, DriveState, Measurement, Status, TestInput
 from gmrt_velocity_loop.bandwidth import effective
@@ -98,12 +98,12 @@ class DriveNode(GraphNode):
         self.rt_applied = -1                           # real time: newest tick whose answer is applied
         self.rt_pending: tuple[int, float, float] | None = None   # (tick ns, demand, wall time it came)
         self.late = {'count': 0, 'reported': 0, 'at': -1}
-        self.hot = [self.create_subscription(Measurement, TOPICS['measurement'], self.on_measurement, LOCKSTEP_QOS)]
+        self.hot = [self.create_subscription(Measurement, TOPICS['measurement'], self.on_measurement, LOCKSTEP_SUB_QOS)]
         for c in self.periods:
             self.hot.append(self.create_subscription(Demand, demand_topic(c), lambda m, c=c: self.on_demand(c, m),
-                                                     LOCKSTEP_QOS))
+                                                     LOCKSTEP_SUB_QOS))
         if self.test_input:
-            self.hot.append(self.create_subscription(TestInput, TOPICS['test_input'], self.on_test, LOCKSTEP_QOS))
+            self.hot.append(self.create_subscription(TestInput, TOPICS['test_input'], self.on_test, LOCKSTEP_SUB_QOS))
         self.add_on_set_parameters_callback(self.on_params)
         if self.mode == 'lockstep':
             self.create_timer(0.05, self.try_step)       # re-checks the input timeouts while waiting
