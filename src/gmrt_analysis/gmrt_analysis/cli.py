@@ -23,6 +23,7 @@ COMMANDS = {
     'up': ('gmrt_bringup.up:main', 'start a scenario as a graph of node processes (a launch file)'),
     'rates': ('gmrt_bringup.rates:main', "each topic's rate in sim time, as an outside subscriber sees it"),
     'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
+    'conform': ('gmrt_bringup.conform:main', "a controller's conformance battery: gmrt conform -- COMMAND..."),
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
     'bag': ('gmrt_bringup.bag_cli:main', 'bag info BAG | bag recover BAG: look into a bag, rebuild a cut-off one'),
     'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),

@@ -42,6 +42,23 @@ def _as_float(a) -> np.ndarray | None:
         return None
 
 
+def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarray) -> np.ndarray:
+    """Indices into `a` for the stamps `common`: of several messages of `a` with one stamp (someone else
+    published on the topic too), the one closest to `b`'s value there (the graph's own when it is among them)."""
+    where = {int(t): k for k, t in enumerate(common)}
+    best: dict[int, tuple[float, int]] = {}
+    for i, t in enumerate(ta_ns):
+        k = where.get(int(t))
+        if k is None:
+            continue
+        with np.errstate(invalid='ignore', over='ignore'):
+            err = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[k], float)), initial=0.0))
+        err = err if np.isfinite(err) else np.inf
+        if k not in best or err < best[k][0]:
+            best[k] = (err, i)
+    return np.array([best[k][1] for k in range(common.size)], dtype=np.int64)
+
+
 def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
     """Per-signal differences of two {topic: {field: array}} results, on the times they share."""
     rows = []
@@ -49,13 +66,22 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
         if topic not in a or topic not in b or field not in a[topic] or field not in b[topic]:
             continue
         ta, tb = np.asarray(a[topic]['t']), np.asarray(b[topic]['t'])
-        common, ia, ib = np.intersect1d(np.round(ta * 1e9).astype(np.int64), np.round(tb * 1e9).astype(np.int64),
-                                        return_indices=True)
+        fa = a[topic][field]
+        if getattr(fa, 'dtype', None) == object and len(b[topic][field]):
+            # ragged: messages of another length than the graph's (someone else's on the topic) left out
+            size = np.size(b[topic][field][0])
+            keep = np.array([np.size(v) == size for v in fa], dtype=bool)
+            ta, fa = ta[keep], np.array([np.asarray(v, float) for v in fa[keep]]) if keep.any() else fa[:0]
+        ta_ns, tb_ns = np.round(ta * 1e9).astype(np.int64), np.round(tb * 1e9).astype(np.int64)
+        common, ia, ib = np.intersect1d(ta_ns, tb_ns, return_indices=True)
         if not common.size:
             continue
-        va, vb = _as_float(a[topic][field]), _as_float(b[topic][field])
+        va, vb = _as_float(fa), _as_float(b[topic][field])
         if va is None or vb is None:
             continue
+        shared = int(ta_ns.size - np.unique(ta_ns).size)
+        if shared:
+            ia = _closest(ta_ns, va, common, vb[ib])
         va, vb = va[ia], vb[ib]
         d = (vb - va).reshape(len(common), -1)
         absd = np.abs(d).max(axis=1)
@@ -64,7 +90,7 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
         rows.append({'topic': topic, 'field': field, 'unit': unit, 'n': int(common.size),
                      'max_abs': float(absd.max()), 'rms': float(np.sqrt(np.mean(d**2))),
                      'rms_a': scale, 'rel_rms': float(np.sqrt(np.mean(d**2)) / scale) if scale > 0 else 0.0,
-                     'identical': bool(nz.size == 0),
+                     'identical': bool(nz.size == 0), 'shared_stamps': shared,
                      'first_diff_t': float(common[nz[0]] / 1e9) if nz.size else None})
     return rows
 
@@ -104,13 +130,12 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
     if inputs.get('initial_controller'):
         sc = sc.with_(controller=inputs['initial_controller'])
     runnable = {c for c in ('position_loop', 'lqg') if sc.has(c)}
-    fed = sorted(c for c in inputs.get('demands', {}) if c not in runnable)
-    inputs['fed'] = fed
+    fed = sorted(c for c, d in inputs.get('demands', {}).items() if c not in runnable and d)
+    for c in fed:
+        notes.append(f'{c}: not a controller gmrt replay can run; its recorded demand ({c}/demand) is fed to the '
+                     f'drive open-loop (the plant and drive are re-simulated, the controller is not)')
     sim = GraphRunner(sc, inputs=inputs).run()
-    rows = compare_results(rec, sim)
-    for r in rows:
-        r['fed'] = r['topic'].rsplit('/', 1)[0] in fed and r['topic'].endswith('/demand')
-    return rec, sim, rows, sc
+    return rec, sim, compare_results(rec, sim), sc
 
 
 def not_recorded(rec: dict, sim: dict, signals=SIGNALS) -> list[str]:
@@ -135,13 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     what = f'against {args.against}' if args.against else 'with its own parameter set'
     print(f'replay of {args.bag} ({sc.name}, {sc.duration:g} s) {what}:')
-    fed = sorted({r['topic'].rsplit('/', 1)[0] for r in rows if r.get('fed')})
-    if fed:
-        print(f'note: {", ".join(fed)}: not a controller gmrt replay can run; its recorded demand is fed to the '
-              f'drive open-loop (the plant and drive are re-simulated, the controller is not)')
     for n in notes:
         print(f'note: {n}')
     print(format_rows(rows))
+    for topic in dict.fromkeys(r['topic'] for r in rows if r.get('shared_stamps')):
+        n = max(r['shared_stamps'] for r in rows if r['topic'] == topic)
+        print(f'note: {topic}: {n} recorded message(s) share a stamp with another (a second publisher on the '
+              f'topic); each stamp is compared with its closest one')
     lacking = not_recorded(rec, sim)
     if lacking:
         print(f'not in the bag (not compared): {", ".join(lacking)}')

@@ -160,16 +160,18 @@ def test_watchdog_names_the_stalled_input(tmp_path):
     assert 'watchdog' in err and 'plant/measurement stalled: its publisher plant is running' in err, err
 
 
-@pytest.mark.parametrize('victim,sig', [('position_loop', signal.SIGKILL), ('lqg', signal.SIGSTOP)])
-def test_lost_controller_safe_stop_completes(tmp_path, victim, sig):
+@pytest.mark.parametrize('victim,sig,mode', [('position_loop', signal.SIGKILL, 'lockstep'),
+                                              ('lqg', signal.SIGSTOP, 'lockstep'),
+                                              ('position_loop', signal.SIGKILL, 'realtime')])
+def test_lost_controller_safe_stop_completes(tmp_path, victim, sig, mode):
     """The active controller killed (position loop: 100 ms period on the 50 ms base tick) or stopped (LQG:
-    period = base tick) mid-run in lockstep: the demand ramps to zero and stays there (latched, never
-    toggling back), the dish stops within the ramp's stopping distance, and `gmrt up` prints the safety
-    event and exits non-zero (1: a node died, the run went on without it; 3: a safety event)."""
+    period = base tick) mid-run, in lockstep and in real time: the demand ramps to zero and stays there
+    (latched, never toggling back), the dish stops within the ramp's stopping distance, and `gmrt up` prints
+    the safety event and exits non-zero (1: a node died, the run went on without it; 3: a safety event)."""
     sc = scenario(tmp_path, 'position_step.yaml', controller=victim, duration=30.0,
                   graph={'input_timeout': 1.0, 'pace': 2.0})
     run = tmp_path / 'run'
-    up = Up(sc, '--record', tmp_path / 'bag', '--run-dir', run)
+    up = Up(sc, '--record', tmp_path / 'bag', '--run-dir', run, *(['--realtime'] if mode == 'realtime' else []))
     assert up.wait_for('nodes up'), ''.join(up.lines)
     time.sleep(4.0)                       # ~8 s of sim time: the dish is moving towards the 1 deg step
     pids = yaml.safe_load((run / 'pids.yaml').read_text())
