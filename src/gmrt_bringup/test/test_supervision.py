@@ -271,3 +271,36 @@ def test_interlock_trip_and_current_limit_reported_by_up_replay_and_compare(tmp_
     assert cmp.returncode == 1, cmp.stdout + cmp.stderr
     assert 'safety: A: final limit LOW tripped' in cmp.stdout and 'safety: B: current limit hit' in cmp.stdout, \
         cmp.stdout
+
+
+def test_safe_stop_reset_resumes_bumplessly(tmp_path, ros_domain):
+    """Issue 11: the active controller stopped (SIGSTOP) in lockstep: safe stop, latched at 0 V; continued
+    (SIGCONT), it catches up (its answers to ticks already past are rejected as stale); after `ros2 param
+    set /drive reset_safe_stop true` it drives again from the next tick, starting from the applied 0 V
+    (bumpless), and the dish goes on to the reference."""
+    sc = scenario(tmp_path, 'position_step.yaml', duration=40.0, graph={'input_timeout': 1.0, 'pace': 2.0})
+    run = tmp_path / 'run'
+    up = Up(sc, '--record', tmp_path / 'bag', '--run-dir', run, '--domain', ros_domain, '--allow-faults')
+    assert up.wait_for('nodes up'), ''.join(up.lines)
+    time.sleep(3.0)
+    pid = yaml.safe_load((run / 'pids.yaml').read_text())['position_loop']
+    os.kill(pid, signal.SIGSTOP)
+    assert up.wait_for('SAFETY safe_stop', timeout=60), ''.join(up.lines)
+    time.sleep(2.0)
+    os.kill(pid, signal.SIGCONT)
+    time.sleep(2.0)
+    ok = subprocess.run([ROS2, 'param', 'set', '/drive', 'reset_safe_stop', 'true'], capture_output=True,
+                        text=True, timeout=60)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    rc, err = up.finish(timeout=240)
+    assert rc == 0 and 'safe_stop_reset' in err, err
+    ad = read_bag(tmp_path / 'bag')['drive/applied_demand']
+    who, v = list(ad['controller']), np.asarray(ad['demand'], float)
+    k_stop = who.index('safe_stop')
+    k_back = next(i for i in range(k_stop, len(who)) if who[i] == 'position_loop')
+    assert set(who[k_stop:k_back]) == {'safe_stop'} and v[k_back - 1] == 0.0
+    assert abs(v[k_back]) <= 0.05                  # V: the first demand after the reset starts from 0 V
+    assert set(who[k_back:]) == {'position_loop'}
+    ps = read_bag(tmp_path / 'bag')['plant/state']
+    t_back = ad['t'][k_back]
+    assert np.degrees(ps['theta_c'][-1]) > np.degrees(ps['theta_c'][ps['t'] >= t_back][0]) + 0.1   # it moves on
