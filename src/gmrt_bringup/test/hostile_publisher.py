@@ -3,8 +3,8 @@ every node must reject - NaN, Inf, 1e300, wrong array lengths, a wrong dt, stamp
 step, stale and future stamps, off-grid demand stamps, a wrong `controller` field - and counts them.
 
 It follows the plant's encoder samples to know the sim time, so that its stale and future stamps are
-always a second away from the tick the graph is at (a message with a valid stamp and a valid value is
-indistinguishable from the real publisher's, and is not part of the flood).
+never the tick the graph is at, however far this publisher falls behind (a message with a valid stamp
+and a valid value is indistinguishable from the real publisher's, and is not part of the flood).
 
     python hostile_publisher.py RATE COUNT_FILE     (ROS_DOMAIN_ID names the graph's domain)
 
@@ -51,10 +51,11 @@ def main() -> int:
     signal.signal(signal.SIGTERM, on_signal)
 
     def away(i: int) -> int:
-        """A stamp one second before or after the graph's present tick, on the exchange grid (after it in
-        the run's first two seconds: a stamp clamped to 0 could be the present tick's)."""
+        """A stamp on the exchange grid one second before the graph's present tick (as this publisher last
+        saw it: the graph can only be further on) or 100 s after it (further than this publisher can lag
+        behind; in the run's first two seconds always after: a stamp clamped to 0 could be the present one)."""
         ahead = i % 2 or now[0] < 2_000_000_000
-        return (now[0] + (1 if ahead else -1) * 1_000_000_000) // EXCHANGE_NS * EXCHANGE_NS
+        return (now[0] + (100_000_000_000 if ahead else -1_000_000_000)) // EXCHANGE_NS * EXCHANGE_NS
 
     def current(i):
         m = DriveCurrent()
