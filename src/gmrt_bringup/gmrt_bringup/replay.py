@@ -61,12 +61,30 @@ def _as_float(a) -> tuple[np.ndarray | None, np.ndarray]:
     return out, ok
 
 
+def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarray) -> np.ndarray:
+    """Indices into `a` for the stamps `common`: of several messages of `a` with one stamp (someone else
+    published on the topic too), the one closest to `b`'s value there (the graph's own when it is among them)."""
+    where = {int(t): k for k, t in enumerate(common)}
+    best: dict[int, tuple[float, int]] = {}
+    for i, t in enumerate(ta_ns):
+        k = where.get(int(t))
+        if k is None:
+            continue
+        with np.errstate(invalid='ignore', over='ignore'):
+            err = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[k], float)), initial=0.0))
+        err = err if np.isfinite(err) else np.inf
+        if k not in best or err < best[k][0]:
+            best[k] = (err, i)
+    return np.array([best[k][1] for k in range(common.size)], dtype=np.int64)
+
+
 def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
     """Per-signal differences of two {topic: {field: array}} results, on the times they share.
 
     NaN equals NaN (both sides); a NaN on one side is a difference. Rows of the wrong shape (a message
-    of another length) are left out and counted in 'malformed'; of several messages with one stamp the
-    first is compared and the others counted in 'duplicates'.
+    of another length) are left out and counted in 'malformed'; of several messages with one stamp (a second
+    publisher on the topic) the one closest to the other run's is compared and the others counted in
+    'duplicates'.
     """
     rows = []
     for topic, field, unit in signals:
@@ -87,6 +105,8 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
         common, ia, ib = common[keep], ia[keep], ib[keep]
         if not common.size or va.shape[1:] != vb.shape[1:]:
             continue
+        if ta.size - np.unique(ta).size:
+            ia = _closest(ta, va, common, vb[ib])
         va, vb = va[ia], vb[ib]
         d = (vb - va).reshape(len(common), -1)
         both_nan = (np.isnan(va) & np.isnan(vb)).reshape(len(common), -1)
@@ -110,7 +130,7 @@ def row_notes(rows: list[dict]) -> list[str]:
     out = []
     for r in rows:
         if r.get('duplicates') or r.get('malformed'):
-            what = [f'{r["duplicates"]} message(s) sharing a stamp with another (the first compared)'
+            what = [f'{r["duplicates"]} message(s) sharing a stamp with another (the closest one compared)'
                     if r.get('duplicates') else '', f'{r["malformed"]} malformed message(s) left out'
                     if r.get('malformed') else '']
             out.append(f'{r["topic"]}.{r["field"]}: ' + '; '.join(w for w in what if w))
@@ -149,9 +169,13 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
     skipped = Skipped()
     inputs = recorded_inputs(rec, rates, skipped)
     notes += skipped.lines()
-    if 'initial_controller' in inputs:
-        sc = sc.with_(controller=inputs['initial_controller'] if inputs['initial_controller'] != 'safe_stop'
-                      else sc.controller)
+    if inputs.get('initial_controller'):
+        sc = sc.with_(controller=inputs['initial_controller'])
+    runnable = {c for c in ('position_loop', 'lqg') if sc.has(c)}
+    fed = sorted(c for c, d in inputs.get('demands', {}).items() if c not in runnable and d)
+    for c in fed:
+        notes.append(f'{c}: not a controller gmrt replay can run; its recorded demand ({c}/demand) is fed to the '
+                     f'drive open-loop (the plant and drive are re-simulated, the controller is not)')
     sim = GraphRunner(sc, inputs=inputs).run()
     return rec, sim, compare_results(rec, sim), sc
 

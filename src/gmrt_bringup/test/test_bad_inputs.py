@@ -358,7 +358,7 @@ def test_replay_leaves_out_bad_recorded_messages_and_says_so(tmp_path):
 
 def test_replay_survives_hostile_messages_on_the_compared_topics(tmp_path):
     """NaN duplicates of plant/measurement and a drive/current waveform of the wrong length (a hostile
-    publisher beside the graph): compared on the first message of each stamp, the rest counted, no crash."""
+    publisher beside the graph): compared on the closest message of each stamp, the rest counted, no crash."""
     import numpy as np
     from gmrt_bringup.bag import write_graph_bag
     from gmrt_sim.graph_runner import GraphRunner
@@ -376,8 +376,8 @@ def test_replay_survives_hostile_messages_on_the_compared_topics(tmp_path):
     write_graph_bag(tmp_path / 'hostile', res, sc)
     rc, out, err = run_gmrt(['replay', str(tmp_path / 'hostile')])
     assert rc == 0 and 're-simulation is bit-identical to the recording' in out, out + err
-    assert 'note: plant/measurement.tacho_a: 3 message(s) sharing a stamp with another (the first compared)' in out
-    assert 'note: drive/current.current: 1 message(s) sharing a stamp with another (the first compared); ' \
+    assert 'note: plant/measurement.tacho_a: 3 message(s) sharing a stamp with another (the closest one compared)' in out
+    assert 'note: drive/current.current: 1 message(s) sharing a stamp with another (the closest one compared); ' \
            '1 malformed message(s) left out' in out
 
 
