@@ -17,6 +17,7 @@ SRC = ROOT / 'src'
 FLOORS = {
     'gmrt_msgs': 0, 'gmrt_common': 0,
     'gmrt_plant': 1,               # mechanics, motor, wind
+    'gmrt_sweep': 1,               # the sweep engine (Dask / serial, Parquet): knows nothing of the physics
     'gmrt_truth': 1,               # the independent truth: its own model; only the ground floor's parameter loader
     'gmrt_velocity_loop': 2,       # card, MCC current loop, amplifier (drives the plant's motor)
     'gmrt_position_loop': 3,       # servo computer, command sources
@@ -24,6 +25,7 @@ FLOORS = {
     'gmrt_lqg': 5,                 # optimal controllers (margins on the analog model, compared in the simulator)
     'gmrt_analysis': 6,            # frequency responses, reports, benchmarks, the `gmrt` dispatcher
     'gmrt_bringup': 7, 'gmrt_doctor': 7,
+    'gmrt_study': 7,               # studies on the simulated axis (wind, fleet) on the sweep engine
     'gmrt_sysid': 8,               # identification from measured data, model reduction (uses the doctor's engine)
 }
 

@@ -1,5 +1,10 @@
 import sys
 
-from gmrt_analysis.cli import main
+from gmrt_common.startup import quiet_interrupt
 
-sys.exit(main())
+quiet_interrupt('gmrt')   # Ctrl-C while the command loads: one line, no traceback
+
+from gmrt_analysis.cli import main  # noqa: E402
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -17,15 +17,19 @@ COMMANDS = {
     'calibrate current-loop': ('gmrt_analysis.calibrate:main', 'solve L_a and the loop-gain factor for the 333 Hz current loop'),
     'bench sim': ('gmrt_analysis.bench_sim:main', 'batch simulator speed and accuracy against a reference integration'),
     'bench graph': ('gmrt_bringup.bench:main', 'node-graph lockstep speed and real-time deadline misses'),
+    'bench determinism': ('gmrt_bringup.determinism:main', 'N unpaced graph runs: every bag re-simulates and equals the first'),
     'design': ('gmrt_lqg.cli:main', 'design LQR / LQ tracker / estimator / LQG / LQI and print gains'),
     'compare-controllers': ('gmrt_lqg.compare:main', 'classical loop vs LQG vs LQG with integral action'),
     'up': ('gmrt_bringup.up:main', 'start a scenario as a graph of node processes (a launch file)'),
     'rates': ('gmrt_bringup.rates:main', "each topic's rate in sim time, as an outside subscriber sees it"),
     'replay': ('gmrt_bringup.replay:main', 're-simulate a bag and report per-signal differences'),
+    'conform': ('gmrt_bringup.conform:main', "a controller's conformance battery: gmrt conform -- COMMAND..."),
     'compare': ('gmrt_bringup.compare:main', 'overlay two bags as plots and numbers'),
     'bag': ('gmrt_bringup.bag_cli:main', 'bag info BAG | bag recover BAG: look into a bag, rebuild a cut-off one'),
     'doctor': ('gmrt_doctor.cli:main', 'locate, explain and model a simulation/recording mismatch'),
     'doctor-bench': ('gmrt_doctor.bench:main', 'prove the doctor on recordings with concealed effects'),
+    'study wind': ('gmrt_study.cli:main', 'pointing error in wind: classical vs LQG vs LQG + integral, over a fleet'),
+    'bench sweep': ('gmrt_study.bench:main', 'sweep engine: runs per minute serial vs Dask LocalCluster, overhead'),
     'import daq': ('gmrt_sysid.cli_daq:import_main', 'DAQ text / CSV file -> a recording (bag) in the graph layout'),
     'export daq': ('gmrt_sysid.cli_daq:export_main', 'a recording (bag) -> DAQ text, readable by `gmrt import daq`'),
     'excite': ('gmrt_sysid.cli_excite:main', 'design a test signal (prbs | sweep | multisine) as a graph scenario'),
@@ -85,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
             except InputError as exc:         # bad input: one line, never a traceback
                 print(f'gmrt {key}: {exc}', file=sys.stderr)
                 return 2
+            except KeyboardInterrupt:         # Ctrl-C: the command stops, one line
+                print(f'gmrt {key}: interrupted', file=sys.stderr)
+                return 130
             except BrokenPipeError:           # `gmrt ... | head`: the reader has what it wanted
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
                 return 141

@@ -15,7 +15,6 @@ from __future__ import annotations
 import functools
 import json
 import os
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -27,8 +26,8 @@ import yaml
 from gmrt_common.errors import InputError
 
 __all__ = ['typestore', 'GMRT_TYPES', 'BagWriter', 'read_bag', 'bag_custom_data', 'recover', 'project_version',
-           'header_stamp_ns', 'MSG_TYPES', 'qualified', 'msg_class', 'BagError', 'resolve_bag', 'recover_command',
-           'CUSTOM_SIDECAR']
+           'header_stamp_ns', 'MSG_TYPES', 'msg_type', 'qualified', 'msg_class', 'BagError', 'resolve_bag',
+           'recover_command', 'CUSTOM_SIDECAR']
 
 #: the custom data of a bag being written, beside its storage file, so that :func:`recover` can restore it
 #: after the recorder was killed (rosbags writes metadata.yaml only when the bag is closed)
@@ -111,7 +110,19 @@ MSG_TYPES = {
     'lqg/demand': 'gmrt_msgs/msg/Demand',
     'lqg/status': 'gmrt_msgs/msg/Status',
     '/clock': 'rosgraph_msgs/msg/Clock',
+    '/events': 'gmrt_msgs/msg/Event',
 }
+
+
+def msg_type(topic: str) -> str:
+    """The type of a graph topic, an outside controller's <name>/demand and <name>/status included."""
+    if topic in MSG_TYPES:
+        return MSG_TYPES[topic]
+    if topic.endswith('/demand'):
+        return 'gmrt_msgs/msg/Demand'
+    if topic.endswith('/status'):
+        return 'gmrt_msgs/msg/Status'
+    raise KeyError(f'{topic}: not a topic of the graph')
 
 
 def _msg_dir() -> Path:
@@ -187,8 +198,10 @@ class BagWriter:
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists already; choose another bag name')
         self.partial = self.path.with_name(self.path.name + '.partial')
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
+        if self.partial.exists():      # an interrupted recording: recoverable, never overwritten
+            raise FileExistsError(f'{self.partial} exists (an interrupted recording): rebuild it with '
+                                  f'`{recover_command(self.partial)}` or remove it')
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
         self.writer = Writer(self.partial, version=9, storage_plugin=plugin)
         self.custom = dict(custom or {})
@@ -411,3 +424,67 @@ def custom_yaml(obj: Any) -> str:
 
 def custom_json(obj: Any) -> str:
     return json.dumps(obj)
+
+
+def _message(ts, type_name: str, values: dict, t_ns: int, frame: str):
+    """A rosbags message of `type_name` from `values` (missing fields: zero, empty), stamped t_ns."""
+    _, fields = ts.fielddefs[type_name]
+    kw = {}
+    time_cls = ts.types['builtin_interfaces/msg/Time']
+    for name, (node, sub) in fields:
+        if name == 'header':
+            kw[name] = ts.types['std_msgs/msg/Header'](stamp=time_cls(sec=t_ns // 1_000_000_000,
+                                                                      nanosec=t_ns % 1_000_000_000), frame_id=frame)
+        elif name == 'clock':
+            kw[name] = time_cls(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+        elif node.name == 'SEQUENCE':
+            v = values.get(name)
+            kind = sub[0][1][0]
+            kw[name] = (np.asarray(v if v is not None else [], dtype=np.float64) if kind.startswith('float')
+                        else list(v) if v is not None else [])
+        else:
+            kind = sub[0]
+            v = values.get(name)
+            if kind == 'string':
+                kw[name] = '' if v is None else str(v)
+            elif kind == 'bool':
+                kw[name] = bool(v) if v is not None else False
+            elif kind.startswith('float'):
+                kw[name] = float(v) if v is not None else 0.0
+            else:
+                kw[name] = int(v) if v is not None else 0
+    return ts.types[type_name](**kw)
+
+
+def write_graph_bag(path: str | Path, result: dict, sc, storage: str = 'mcap') -> Path:
+    """Write an in-process graph run (:class:`gmrt_sim.graph_runner.GraphRunner` result) as the bag
+    `gmrt up --record` would have written for scenario `sc` (same topics, stamps and custom data).
+
+    The runner is bit-identical to the ROS graph, so such a bag replays bit-identically; tests use it
+    to build bags (also damaged or hostile ones) without starting processes.
+    """
+    from gmrt_common.params import to_flat
+    ts = typestore()
+    custom = {'scenario': custom_yaml(sc.to_dict()), 'params': custom_yaml(to_flat(sc.params)),
+              'version': project_version(),
+              'graph': custom_yaml({'nodes': list(sc.graph.nodes), 'controllers': list(sc.graph.controllers),
+                                    'mode': sc.graph.mode}),
+              'status': custom_yaml({'ended': 'completed', 'sim_time': float(sc.duration)}).strip()}
+    w = BagWriter(path, storage, custom)
+    rows = []
+    for topic, cols in result.items():
+        mtype = MSG_TYPES.get(topic)
+        if mtype is None:
+            continue
+        w.add_topic(topic, mtype)
+        names = [k for k in cols if k != 't']
+        for i, t in enumerate(cols['t']):
+            t_ns = int(round(float(t) * 1e9))
+            rows.append((t_ns, topic, mtype, {k: cols[k][i] for k in names}))
+    if 'plant/state' in result:
+        w.add_topic('/clock', MSG_TYPES['/clock'])
+        rows += [(int(round(float(t) * 1e9)), '/clock', MSG_TYPES['/clock'], {}) for t in result['plant/state']['t']]
+    rows.sort(key=lambda r: r[0])
+    for t_ns, topic, mtype, values in rows:
+        w.write(topic, ts.serialize_cdr(_message(ts, mtype, values, t_ns, sc.params.axis), mtype), t_ns)
+    return w.close()

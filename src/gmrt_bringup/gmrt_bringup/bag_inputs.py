@@ -163,14 +163,35 @@ def recorded_inputs(bag: dict, rates, skipped: Skipped | None = None) -> dict:
 
     ad = take('drive/applied_demand', lambda d, i, t: t, lambda d, i: str(d['controller'][i]), applied_check)
     if ad:
-        sw, items = [], sorted(ad.items())
+        sw, stops, items = [], {}, sorted(ad.items())
         prev = items[0][1]
         for t_ns, c in items:
+            if c == 'safe_stop' and prev != 'safe_stop':
+                stops[t_ns] = 'stop'        # the drive's safe stop (a wall-clock decision) re-entered by tick
+            elif c != 'safe_stop' and prev == 'safe_stop':
+                stops[t_ns] = 'reset'
             if c != prev and c != 'safe_stop':
                 sw.append((t_ns / 1e9, c))
             prev = c
         out['switches'] = tuple(sw)
-        out['initial_controller'] = items[0][1]
+        out['safe_stops'] = stops
+        first = next((c for _, c in items if c != 'safe_stop'), None)
+        out['initial_controller'] = items[0][1] if items[0][1] != 'safe_stop' else first
+
+    # every controller's recorded demand (an outside controller's too): replay feeds those it cannot run
+    # open-loop; only demands the drive would accept (on the grid, finite, its own controller field)
+    demands = {}
+    for topic in sorted(t for t in bag if t.endswith('/demand') and 'demand' in bag[t]):
+        name = topic.rsplit('/', 1)[0]
+
+        def demand_check(d, i, t_ns, name=name):
+            c = d['controller'][i] if 'controller' in d else name
+            if c != name:
+                return f'controller field {c!r} on {name}/demand'
+            return on_tick('demand')(d, i, t_ns)
+
+        demands[name] = take(topic, lambda d, i, t: t, lambda d, i: float(d['demand'][i]), demand_check)
+    out['demands'] = demands
     return out
 
 

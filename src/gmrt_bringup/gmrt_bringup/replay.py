@@ -20,7 +20,7 @@ import numpy as np
 
 from gmrt_bringup.bag_inputs import recorded_inputs
 
-__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay', 'not_recorded']
+__all__ = ['main', 'recorded_inputs', 'compare_results', 'SIGNALS', 'replay', 'not_recorded', 'key_figures']
 
 #: (topic, field, unit) compared by replay and compare
 SIGNALS = (
@@ -35,38 +35,106 @@ SIGNALS = (
 )
 
 
-def _as_float(a) -> np.ndarray | None:
+def _as_float(a) -> tuple[np.ndarray | None, np.ndarray]:
+    """(values as floats, mask of the rows that have them): ragged or non-numeric rows (a hostile or broken
+    message) are masked out instead of failing the whole signal."""
     try:
-        return np.asarray(a, dtype=float)
+        v = np.asarray(a, dtype=float)
+        return v, np.ones(len(v), bool)
     except (TypeError, ValueError):
-        return None
+        pass
+    rows = []
+    for x in a:
+        try:
+            rows.append(np.asarray(x, dtype=float))
+        except (TypeError, ValueError):
+            rows.append(None)
+    shapes = [r.shape for r in rows if r is not None]
+    if not shapes:
+        return None, np.zeros(len(rows), bool)
+    common = max(set(shapes), key=shapes.count)
+    ok = np.array([r is not None and r.shape == common for r in rows])
+    out = np.full((len(rows),) + common, np.nan)
+    for i, r in enumerate(rows):
+        if ok[i]:
+            out[i] = r
+    return out, ok
+
+
+def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarray) -> np.ndarray:
+    """Indices into `a` for the stamps `common`: of several messages of `a` with one stamp (someone else
+    published on the topic too), the one closest to `b`'s value there (the graph's own when it is among them)."""
+    where = {int(t): k for k, t in enumerate(common)}
+    best: dict[int, tuple[float, int]] = {}
+    for i, t in enumerate(ta_ns):
+        k = where.get(int(t))
+        if k is None:
+            continue
+        with np.errstate(invalid='ignore', over='ignore'):
+            err = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[k], float)), initial=0.0))
+        err = err if np.isfinite(err) else np.inf
+        if k not in best or err < best[k][0]:
+            best[k] = (err, i)
+    return np.array([best[k][1] for k in range(common.size)], dtype=np.int64)
 
 
 def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
-    """Per-signal differences of two {topic: {field: array}} results, on the times they share."""
+    """Per-signal differences of two {topic: {field: array}} results, on the times they share.
+
+    NaN equals NaN (both sides); a NaN on one side is a difference. Rows of the wrong shape (a message
+    of another length) are left out and counted in 'malformed'; of several messages with one stamp (a second
+    publisher on the topic) the one closest to the other run's is compared and the others counted in
+    'duplicates'.
+    """
     rows = []
     for topic, field, unit in signals:
         if topic not in a or topic not in b or field not in a[topic] or field not in b[topic]:
             continue
-        ta, tb = np.asarray(a[topic]['t']), np.asarray(b[topic]['t'])
-        common, ia, ib = np.intersect1d(np.round(ta * 1e9).astype(np.int64), np.round(tb * 1e9).astype(np.int64),
-                                        return_indices=True)
-        if not common.size:
-            continue
-        va, vb = _as_float(a[topic][field]), _as_float(b[topic][field])
+        va, oka = _as_float(a[topic][field])
+        vb, okb = _as_float(b[topic][field])
         if va is None or vb is None:
             continue
+        ta, tb = np.round(np.asarray(a[topic]['t']) * 1e9).astype(np.int64), \
+            np.round(np.asarray(b[topic]['t']) * 1e9).astype(np.int64)
+        dup = int(ta.size - np.unique(ta).size + tb.size - np.unique(tb).size)
+        malformed = int((~oka).sum() + (~okb).sum())
+        ta = np.where(oka, ta, -1)           # a malformed row matches nothing
+        tb = np.where(okb, tb, -2)
+        common, ia, ib = np.intersect1d(ta, tb, return_indices=True)
+        keep = common >= 0
+        common, ia, ib = common[keep], ia[keep], ib[keep]
+        if not common.size or va.shape[1:] != vb.shape[1:]:
+            continue
+        if ta.size - np.unique(ta).size:
+            ia = _closest(ta, va, common, vb[ib])
         va, vb = va[ia], vb[ib]
         d = (vb - va).reshape(len(common), -1)
-        absd = np.abs(d).max(axis=1)
+        both_nan = (np.isnan(va) & np.isnan(vb)).reshape(len(common), -1)
+        d = np.where(both_nan, 0.0, d)
+        absd = np.where(np.isnan(d), np.inf, np.abs(d)).max(axis=1)
         nz = np.nonzero(absd > 0)[0]
-        scale = float(np.sqrt(np.mean(va**2)))
+        finite = np.isfinite(d)
+        rms = float(np.sqrt(np.mean(d[finite] ** 2))) if finite.any() else 0.0
+        scale = float(np.sqrt(np.nanmean(va ** 2))) if np.isfinite(va).any() else 0.0
         rows.append({'topic': topic, 'field': field, 'unit': unit, 'n': int(common.size),
-                     'max_abs': float(absd.max()), 'rms': float(np.sqrt(np.mean(d**2))),
-                     'rms_a': scale, 'rel_rms': float(np.sqrt(np.mean(d**2)) / scale) if scale > 0 else 0.0,
+                     'max_abs': float(absd.max()), 'rms': rms,
+                     'rms_a': scale, 'rel_rms': rms / scale if scale > 0 else 0.0,
                      'identical': bool(nz.size == 0),
-                     'first_diff_t': float(common[nz[0]] / 1e9) if nz.size else None})
+                     'first_diff_t': float(common[nz[0]] / 1e9) if nz.size else None,
+                     'duplicates': dup, 'malformed': malformed})
     return rows
+
+
+def row_notes(rows: list[dict]) -> list[str]:
+    """What a comparison left out: duplicate stamps and malformed messages, per signal."""
+    out = []
+    for r in rows:
+        if r.get('duplicates') or r.get('malformed'):
+            what = [f'{r["duplicates"]} message(s) sharing a stamp with another (the closest one compared)'
+                    if r.get('duplicates') else '', f'{r["malformed"]} malformed message(s) left out'
+                    if r.get('malformed') else '']
+            out.append(f'{r["topic"]}.{r["field"]}: ' + '; '.join(w for w in what if w))
+    return out
 
 
 def format_rows(rows: list[dict]) -> str:
@@ -101,11 +169,49 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
     skipped = Skipped()
     inputs = recorded_inputs(rec, rates, skipped)
     notes += skipped.lines()
-    if 'initial_controller' in inputs:
-        sc = sc.with_(controller=inputs['initial_controller'] if inputs['initial_controller'] != 'safe_stop'
-                      else sc.controller)
+    if inputs.get('initial_controller'):
+        sc = sc.with_(controller=inputs['initial_controller'])
+    runnable = {c for c in ('position_loop', 'lqg') if sc.has(c)}
+    fed = sorted(c for c, d in inputs.get('demands', {}).items() if c not in runnable and d)
+    for c in fed:
+        notes.append(f'{c}: not a controller gmrt replay can run; its recorded demand ({c}/demand) is fed to the '
+                     f'drive open-loop (the plant and drive are re-simulated, the controller is not)')
     sim = GraphRunner(sc, inputs=inputs).run()
     return rec, sim, compare_results(rec, sim), sc
+
+
+ARCSEC_PER_RAD = 180.0 / np.pi * 3600.0
+
+
+def key_figures(run: dict) -> dict:
+    """What a servo engineer asks of a run: pointing error theta_c - theta_ref (RMS and peak, arcsec, on the
+    reference ticks) and the peak armature current (A)."""
+    out = {}
+    ref, st = run.get('command/reference'), run.get('plant/state')
+    if ref is not None and st is not None and len(ref['t']) and len(st['t']):
+        t = np.asarray(ref['t'], float)
+        inside = (t >= st['t'][0]) & (t <= st['t'][-1])
+        e = (np.interp(t[inside], st['t'], np.asarray(st['theta_c'], float))
+             - np.asarray(ref['position'], float)[inside]) * ARCSEC_PER_RAD
+        e = e[np.isfinite(e)]
+        if e.size:
+            out['pointing_error_rms_arcsec'] = float(np.sqrt(np.mean(e ** 2)))
+            out['pointing_error_peak_arcsec'] = float(np.abs(e).max())
+    if st is not None and len(st['t']):
+        out['peak_current_A'] = float(np.nanmax(np.abs(np.asarray(st['current'], float))))
+    return out
+
+
+def format_figures(figs: dict[str, dict]) -> str:
+    """'pointing error RMS ...' lines, one per figure, a column per run."""
+    names = {'pointing_error_rms_arcsec': 'pointing error theta_c - theta_ref, RMS (arcsec)',
+             'pointing_error_peak_arcsec': 'pointing error, peak (arcsec)', 'peak_current_A': 'peak armature current (A)'}
+    runs = list(figs)
+    lines = [f'{"":50s}' + ''.join(f'{r:>16s}' for r in runs)]
+    for key, label in names.items():
+        if all(key in figs[r] for r in runs):
+            lines.append(f'{label:50s}' + ''.join(f'{figs[r][key]:16.4g}' for r in runs))
+    return '\n'.join(lines) if len(lines) > 1 else ''
 
 
 def not_recorded(rec: dict, sim: dict, signals=SIGNALS) -> list[str]:
@@ -133,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in notes:
         print(f'note: {n}')
     print(format_rows(rows))
+    for n in row_notes(rows):
+        print(f'note: {n}')
     lacking = not_recorded(rec, sim)
     if lacking:
         print(f'not in the bag (not compared): {", ".join(lacking)}')
@@ -141,6 +249,9 @@ def main(argv: list[str] | None = None) -> int:
     print('\nre-simulation is bit-identical to the recording' if same else
           f'\n{n_diff} of {len(rows)} signals differ' + ('' if args.against else
                                                         ": the bag does not re-simulate with its own set"))
+    table = format_figures({'recording': key_figures(rec), 're-simulation': key_figures(sim)})
+    if table:
+        print('\n' + table)
     safety = safety_lines(rec, 'recording') + safety_lines(sim, 're-simulation')
     for line in safety:
         print(f'safety: {line}')
