@@ -334,6 +334,15 @@ class GraphLaunch:
 
     # ----------------------------------------------------------------- run
     def run(self) -> int:
+        """Run the graph; the signal handlers it installs are those of the caller again afterwards."""
+        old = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+        try:
+            return self._run()
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h if h is not None else signal.SIG_DFL)
+
+    def _run(self) -> int:
         import rclpy
         from rclpy.signals import SignalHandlerOptions
         sc = self.sc

@@ -26,6 +26,8 @@ import dataclasses
 import math
 import time
 
+import numpy as np
+
 from gmrt_common.axis_params import AxisParams
 
 from .effects import Candidate, library
@@ -160,21 +162,21 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     sigma = noise_floors(rec, nominal, lines)
     split = Split(rec)
     obj = Objective(rec, sigma, split, lines)
-    edges = obj.set_edges(nominal)
+    edges = _weigh(obj, rp, p, nominal)
     convention = _sample_convention(rp, p, obj, nominal)
     if any(v == 'averaged' for v in convention.values()):
         nominal = rp.run(p)
         lines = mains_lines(rec, nominal)
         sigma = noise_floors(rec, nominal, lines)
         obj = Objective(rec, sigma, split, lines)
-        edges = obj.set_edges(nominal)
+        edges = _weigh(obj, rp, p, nominal)
     if rec.loop == 'position':
         rp.fit_theta0(p, lambda pred: obj.cost(pred, 'train'))
         nominal = rp.run(p)
         lines = mains_lines(rec, nominal)
         sigma = noise_floors(rec, nominal, lines)
         obj = Objective(rec, sigma, split, lines)
-        edges = obj.set_edges(nominal)
+        edges = _weigh(obj, rp, p, nominal)
     nuisance = {'noise_floor': sigma, 'edge_samples': edges, 'sample_convention': dict(rp.convention),
                 'mains': {n: {'f_hz': m.f, 'harmonics': list(m.harmonics)} for n, m in lines.items()}}
     if rec.loop == 'position':
@@ -257,6 +259,24 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                      effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
 
 
+def _weigh(obj: Objective, rp: Replayer, p: AxisParams, nominal: Prediction) -> dict[str, int]:
+    """Per-sample weights of the objective: the noise floor, widened next to the model's jumps and
+    where a step of the recorded input fell somewhere between two DAQ samples."""
+    edges = obj.set_edges(nominal)
+    spread = rp.input_step_spread(p)
+    if spread:
+        # the spread sits where the model puts the steps; the channel is compared after its skew
+        # shift, found here with the steps widened at the model's own place first
+        obj.add_step_timing(spread)
+        for _ in range(2):
+            skews: dict = {}
+            obj.rho(nominal, skews)
+            obj.set_edges(nominal)
+            obj.add_step_timing({n: np.interp(obj.t[n] + skews.get(n, 0.0), obj.t[n], d)
+                                 for n, d in spread.items() if n in obj.t})
+    return edges
+
+
 def _sample_convention(rp: Replayer, p: AxisParams, obj: Objective, nominal: Prediction) -> dict:
     """Per analog channel, whether the DAQ read it at its instant or averaged over its sample period:
     the one that replays the nominal model better on the training blocks (by at least 2 %)."""
@@ -334,6 +354,14 @@ def _can_fork() -> bool:
     return 'fork' in mp.get_all_start_methods()
 
 
+def _worker_signals() -> None:
+    """In a forked worker: the default SIGTERM and SIGINT (the parent may have its own handlers, e.g.
+    rclpy's, which would keep a worker alive through Pool.terminate and hang the parent in join)."""
+    import signal
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _fit_one(i: int):
     from .threads import single_threaded_blas
     single_threaded_blas()
@@ -361,12 +389,19 @@ def _map(stage: str, cands: list[Candidate], w: _Work, jobs: int, tick, probes=N
         order = sorted(range(len(cands)), key=lambda i: -_family_cost(cands[i]))
         out: list = [None] * len(cands)
         try:
-            with mp.get_context('fork').Pool(min(jobs, len(cands))) as pool:
+            pool = mp.get_context('fork').Pool(min(jobs, len(cands)), initializer=_worker_signals)
+            try:
                 for k, (i, f, runs) in enumerate(pool.imap_unordered(_fit_one, order)):
                     out[i] = f
                     _REMOTE_SIMS['n'] = _REMOTE_SIMS.get('n', 0) + (f.n_sims if stage == 'probe' else
                                                                     f.n_sims - (probes[i].n_sims if probes else 0))
                     tick((k + 1) / len(cands), f.name)
+                pool.close()                   # idle workers leave on their own
+            except BaseException:
+                pool.terminate()
+                raise
+            finally:
+                pool.join()
         finally:
             _WORK.clear()
         return out

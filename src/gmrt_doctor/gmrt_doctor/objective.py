@@ -89,6 +89,11 @@ class Objective:
         # a sample stamped at (or before) t = 0 is the state before the test began (a graph bag's
         # first measurement precedes the drive's first current): it is not compared
         live = {n: self.t[n] > 1e-9 for n in self.names}
+        if rec.loop == 'velocity' and rec.test_input is not None and rec.test_input.size:
+            # the last samples may read the input after its last recorded sample (a channel read a
+            # little later than the generator's): the model cannot know it there
+            t_end = float(rec.times('test_input')[-1]) - self.MAX_SKEW_S
+            live = {n: v & (self.t[n] <= t_end) if n not in ('encoder', 'demand') else v for n, v in live.items()}
         self.mask = {n: {'train': ~split.heldout(self.ids[n]) & live[n], 'heldout': split.heldout(self.ids[n]) & live[n],
                          'all': live[n]} for n in self.names}
         ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
@@ -121,6 +126,15 @@ class Objective:
         return best
 
     # --------------------------------------------------------- DAQ nuisances
+    def add_step_timing(self, spread: dict[str, np.ndarray]) -> None:
+        """Widen the variance of the samples that depend on where, between two DAQ samples, a step
+        of the recorded input fell (`spread`: the reading's change over that period, from
+        Replayer.input_step_spread): the step is anywhere in the period, the model puts it at its
+        end, so the model's error there has mean square spread^2 / 3."""
+        for n, d in spread.items():
+            if n in self.w and d.shape == self.w[n].shape:
+                self.w[n] = 1.0 / np.sqrt(1.0 / self.w[n] ** 2 + d ** 2 / 3.0)
+
     def set_edges(self, pred: Prediction) -> dict[str, int]:
         """Mark the samples next to isolated jumps of the model's analog signals (from `pred`, the
         nominal prediction); returns the number of marked samples per signal."""

@@ -313,6 +313,11 @@ class _Offset:
         return np.asarray(self.f(t), dtype=float) + self.offset
 
 
+#: how far (s) the recorded test input may be read from the generator's own instant when it is checked
+#: against its spec (channel skew of a multiplexed DAQ, half a period of an averaging one)
+SPEC_SKEW_S = 0.008
+
+
 class Replayer:
     """Replays one recording through any parameter set."""
 
@@ -418,7 +423,12 @@ class Replayer:
             else:
                 d = np.abs(u - rec.test_input)
                 noise = 1.4826 * np.median(np.abs(np.diff(rec.test_input, 2))) / math.sqrt(6.0)
-                tol = 6.0 * noise + 1e-3 * (np.max(np.abs(rec.test_input)) + 1e-9)
+                # a DAQ reads the generator's channel up to a few ms early or late, and may average it
+                # over its period: the spec may move by as much as it does within SPEC_SKEW_S of a sample
+                near = [np.asarray(f(ti + s), dtype=float) * np.ones(ti.size)
+                        for s in np.linspace(-SPEC_SKEW_S, SPEC_SKEW_S, 9)]
+                spread = np.max(near, axis=0) - np.min(near, axis=0)
+                tol = 6.0 * noise + 1e-3 * (np.max(np.abs(rec.test_input)) + 1e-9) + spread
                 agree = float(np.mean(d <= tol))
                 if agree >= 0.98:
                     self.notes.append(f'test input replayed from its spec ({spec.get("kind")}); '
@@ -534,6 +544,22 @@ class Replayer:
             dem = res.demand[j]
         return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
 
+    def input_step_spread(self, p: AxisParams) -> dict[str, np.ndarray]:
+        """Per analog channel, how much the model's reading moves when every step of a recorded
+        piecewise-constant test input is placed a whole sample period earlier (the DAQ saw it
+        between two samples, not where): zero away from the steps; {} when the input is not such."""
+        f = self.test_input
+        if not isinstance(f, SampledInput) or f.mode != 'zoh' or self.rec.t is None:
+            return {}
+        memo = self._memo
+        try:
+            self._memo = _Memo(_Advanced(f.with_lead(1.0), 0.5 * self.p0.sim.h))
+            early = self._run(p, None, None)
+        finally:
+            self._memo = memo
+        late = self.run(p)
+        return {n: early.analog[n] - late.analog[n] for n in late.analog}
+
     def set_convention(self, convention: dict) -> None:
         """How the DAQ read each channel ('instantaneous' or 'averaged' over its sample period)."""
         self.convention.update(convention)
@@ -543,7 +569,9 @@ class Replayer:
         """The model's signal `y` (at the simulator's rows `t_sim`) as the DAQ reads channel `name`."""
         tt = self.rec.times(name)
         if self.convention.get(name) == 'averaged' and tt.size > 1:
-            dt = float(np.median(np.diff(tt)))
+            # an averaging ADC averages over its conversion period, the DAQ's base period, also on
+            # a channel it keeps only every n-th sample of (cmd A)
+            dt = self.rec.dt
             n = max(int(round(dt / (t_sim[1] - t_sim[0]))), 1)
             if n > 1:
                 c = np.concatenate([[0.0], np.cumsum(y)])

@@ -36,14 +36,19 @@ class SampledInput:
     signal is 0 (the test had not started); after the last it holds.
     """
 
-    def __init__(self, t: np.ndarray, u: np.ndarray, mode: str = 'auto'):
+    def __init__(self, t: np.ndarray, u: np.ndarray, mode: str = 'auto', lead: float = 0.0):
         self.t = np.asarray(t, dtype=float)
         self.u = np.asarray(u, dtype=float)
         if mode == 'auto':
             mode = self.guess_mode(self.u)
         self.mode = mode
         self._pchip = PchipInterpolator(self.t, self.u, extrapolate=False) if mode == 'pchip' else None
-        self._eps = 1e-6 * float(np.median(np.diff(self.t))) if self.t.size > 1 else 0.0
+        period = float(np.median(np.diff(self.t))) if self.t.size > 1 else 0.0
+        self._eps = 1e-6 * period
+        # zoh: a step seen between two samples happened somewhere in between; `lead` (0..1 of a
+        # period) places it that far before the sample that first shows it
+        self.lead = float(lead)
+        self._shift = self.lead * period + self._eps
 
     @staticmethod
     def guess_mode(u: np.ndarray) -> str:
@@ -56,11 +61,15 @@ class SampledInput:
         flat = np.mean(d <= max(4.0 * noise, 1e-6 * scale))
         return 'zoh' if flat > 0.7 else 'pchip'
 
+    def with_lead(self, lead: float) -> 'SampledInput':
+        """The same samples with their steps placed `lead` periods earlier (zoh)."""
+        return SampledInput(self.t, self.u, self.mode, lead)
+
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
         if self.mode == 'zoh':
             # a sample holds from its own stamp: tolerate float jitter in the stamps
-            i = np.searchsorted(self.t, t + self._eps, side='right') - 1
+            i = np.searchsorted(self.t, t + self._shift, side='right') - 1
             out = np.where(i >= 0, self.u[np.clip(i, 0, self.u.size - 1)], 0.0)
         else:
             out = self._pchip(np.clip(t, self.t[0], self.t[-1]))
