@@ -178,12 +178,23 @@ class Objective:
         cs = np.array([cost(d) for d in ds])
         k = int(np.argmin(cs))
         d = float(ds[k])
-        if 0 < k < ds.size - 1:                       # parabola through the best and its neighbours
-            c0, c1, c2 = cs[k - 1], cs[k], cs[k + 1]
-            den = c0 - 2.0 * c1 + c2
-            if den > 0:
-                d = float(np.clip(ds[k] + 0.5 * (ds[1] - ds[0]) * (c0 - c2) / den, ds[k - 1], ds[k + 1]))
-        return np.interp(t + d, t, yh), d
+        step = float(ds[1] - ds[0])
+        lo, hi = max(d - step, -dmax), min(d + step, dmax)
+        cur = np.interp(t + d, t, yh)
+        for _ in range(3):                            # Gauss-Newton from the best grid point, within its cell
+            g = np.gradient(cur, dt)[m]
+            den = float(np.sum(w2 * g * g))
+            if den <= 0.0:
+                break
+            d_new = min(max(d + float(np.sum(w2 * (y - cur[m]) * g)) / den, lo), hi)
+            if abs(d_new - d) < 1e-3 * dt:
+                break
+            c_new = cost(d_new)
+            if c_new > cs[k]:
+                break
+            d = d_new
+            cur = np.interp(t + d, t, yh)
+        return cur, d
 
     # --------------------------------------------------------- residuals
     def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:

@@ -592,7 +592,10 @@ class Replayer:
         dl = sim.p.effects.delay
         d = round(dl.seconds / sim.h) * sim.h if dl.enabled and dl.at == 'demand' else 0.0
         f = sc.test_input
-        du = np.asarray(f(t - d - 0.5 * sim.h), dtype=float) - np.asarray(f(t - d - sim.h), dtype=float)
+        # f is the input advanced by h / 2 (see __init__); at an instant that is a step's own, the
+        # reading is the input just before it (its left limit), as the simulator's is
+        eps = 1e-6 * sim.h
+        du = np.asarray(f(t - d - 0.5 * sim.h - eps), dtype=float) - np.asarray(f(t - d - sim.h), dtype=float)
         free = np.interp(t, res.t, res.signal('V_cmd_free'))
         clamped = np.abs(free) > v_cmd_limit(sim.p) * (1.0 + 1e-9)
         return np.where(clamped, 0.0, kd * du)
