@@ -145,7 +145,11 @@ def predict(rp: Replayer, cand: Candidate, q: AxisParams, values: dict, extras: 
     """The replay of model `q` (the candidate applied) as the DAQ reads it (the candidate's `measure`)."""
     pred = rp.run(q, extras=extras or None)
     analog = cand.measure(pred.analog, values)
-    return pred if analog is pred.analog else dataclasses.replace(pred, analog=analog)
+    if analog is pred.analog:
+        return pred
+    ys = cand.measure({n: y for n, (_, y) in pred.fine.items()}, values)
+    fine = {n: (pred.fine[n][0], np.asarray(ys[n], dtype=np.float32)) for n in pred.fine}
+    return dataclasses.replace(pred, analog=analog, fine=fine)
 
 
 def _excitation(obj: Objective, a: Prediction, b: Prediction) -> float:

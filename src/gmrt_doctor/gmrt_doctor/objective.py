@@ -156,7 +156,7 @@ class Objective:
             out[n] = int(2 * jump.size)
         return out
 
-    def align(self, name: str, yh: np.ndarray) -> tuple[np.ndarray, float]:
+    def align(self, name: str, yh: np.ndarray, fine: tuple | None = None) -> tuple[np.ndarray, float]:
         """The prediction of one analog channel shifted by the skew (s) that fits the recording best on
         the training blocks: (shifted prediction, skew). The skew is searched over +-MAX_SKEW sample
         periods (at least +-MIN_SKEW_S): a multiplexed DAQ reads its channels up to a period apart,
@@ -170,31 +170,35 @@ class Objective:
         w2 = self.w[name][m] ** 2
         y = self.y[name][m]
         tm = t[m]
+        tf, yf = fine if fine is not None else (t, yh)
+        yf = np.asarray(yf, dtype=float)
+
+        def at(tt, d):
+            return np.interp(tt + d, tf, yf)
 
         def cost(d):
-            return float(np.sum(w2 * (y - np.interp(tm + d, t, yh)) ** 2))
+            return float(np.sum(w2 * (y - at(tm, d)) ** 2))
 
         ds = np.linspace(-dmax, dmax, 17)
         cs = np.array([cost(d) for d in ds])
         k = int(np.argmin(cs))
-        d = float(ds[k])
+        d, c_best = float(ds[k]), float(cs[k])
         step = float(ds[1] - ds[0])
         lo, hi = max(d - step, -dmax), min(d + step, dmax)
-        cur = np.interp(t + d, t, yh)
+        dyf = np.gradient(yf, tf)
         for _ in range(3):                            # Gauss-Newton from the best grid point, within its cell
-            g = np.gradient(cur, dt)[m]
+            g = np.interp(tm + d, tf, dyf)
             den = float(np.sum(w2 * g * g))
             if den <= 0.0:
                 break
-            d_new = min(max(d + float(np.sum(w2 * (y - cur[m]) * g)) / den, lo), hi)
+            d_new = min(max(d + float(np.sum(w2 * (y - at(tm, d)) * g)) / den, lo), hi)
             if abs(d_new - d) < 1e-3 * dt:
                 break
             c_new = cost(d_new)
-            if c_new > cs[k]:
+            if c_new > c_best:
                 break
-            d = d_new
-            cur = np.interp(t + d, t, yh)
-        return cur, d
+            d, c_best = d_new, c_new
+        return at(t, d), d
 
     # --------------------------------------------------------- residuals
     def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:
@@ -205,7 +209,7 @@ class Objective:
             elif n == 'demand':
                 yh = pred.demand
             else:
-                yh, d = self.align(n, pred.analog[n])
+                yh, d = self.align(n, pred.analog[n], pred.fine.get(n))
                 if skews is not None:
                     skews[n] = d
             r = self.y[n] - yh

@@ -261,6 +261,10 @@ class Prediction:
     demand: np.ndarray | None            # V at rec.t_tick
     aux: dict[str, np.ndarray]           # omega_m, E_a, V_cmd_free at rec.t (for the regimes)
     params: AxisParams
+    #: per analog channel, (t, y) at every simulator step as the DAQ reads it (float32): the
+    #: objective shifts a channel by its skew on this grid, not between the channel's own samples
+    #: (a 28 Hz sweep on a 100 Hz channel, shifted 1 ms between samples, reads 11 % high)
+    fine: dict = dataclasses.field(default_factory=dict)
 
     def measured_like(self, names) -> dict[str, np.ndarray]:
         out = {}
@@ -514,14 +518,19 @@ class Replayer:
             sc.theta0 = theta0
         res = sim.run(sc)
         rec = self.rec
-        analog, aux = {}, {}
+        analog, aux, fine = {}, {}, {}
         if rec.t is not None:
+            t32 = None
             for name in ANALOG:
                 if name in rec.analog:
                     y = res.signal(name)
                     if name == 'V_cmd' and self.test_input is not None:
                         y = y + self._feedthrough(sim, res, res.t, sc)
-                    analog[name] = self.sample(name, res.t, y)
+                    yc = self.read(name, res.t, y)
+                    analog[name] = np.interp(rec.times(name), res.t, yc)
+                    if t32 is None:
+                        t32 = res.t
+                    fine[name] = (t32, yc.astype(np.float32))
             idx = self._index(res.t, rec.t)
             for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
                 aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
@@ -542,7 +551,7 @@ class Replayer:
             on_tick = np.abs(rec.t_tick - j * T) < 1e-6
             enc = np.where(on_tick, res.encoder[j], enc)
             dem = res.demand[j]
-        return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p)
+        return Prediction(analog=analog, encoder=enc, theta_tick=theta, demand=dem, aux=aux, params=p, fine=fine)
 
     def input_step_spread(self, p: AxisParams) -> dict[str, np.ndarray]:
         """Per analog channel, how much the model's reading moves when every step of a recorded
@@ -567,6 +576,11 @@ class Replayer:
 
     def sample(self, name: str, t_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The model's signal `y` (at the simulator's rows `t_sim`) as the DAQ reads channel `name`."""
+        return np.interp(self.rec.times(name), t_sim, self.read(name, t_sim, y))
+
+    def read(self, name: str, t_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The model's signal `y` at the simulator's rows as the DAQ would read channel `name` there
+        (itself, or its mean over the DAQ period before each row)."""
         tt = self.rec.times(name)
         if self.convention.get(name) == 'averaged' and tt.size > 1:
             # an averaging ADC averages over its conversion period, the DAQ's base period, also on
@@ -579,7 +593,7 @@ class Replayer:
                 avg[n - 1:] = (c[n:] - c[:-n]) / n
                 avg[:n - 1] = c[1:n] / np.arange(1, n)
                 y = avg
-        return np.interp(tt, t_sim, y)
+        return y
 
     def _feedthrough(self, sim, res, t: np.ndarray, sc) -> np.ndarray:
         """cmd A has a direct path from the demand (the card's proportional gain): the simulator's output

@@ -11,7 +11,7 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from gmrt_position_loop import commands
 
@@ -31,7 +31,9 @@ class SampledInput:
     """A recorded input replayed as a function of time.
 
     ``mode='zoh'``: the sample at t_i holds over [t_i, t_i+1) (a DAQ reading of a
-    piecewise-constant signal: steps, PRBS); ``'pchip'``: shape-preserving cubic
+    piecewise-constant signal: steps, PRBS); ``'spline'``: a cubic spline (smooth
+    signals: sweeps, sines; a 28 Hz sine read at 500 Hz is off by 1e-4 of its
+    amplitude, where shape-preserving ``'pchip'`` flattens its peaks by 1e-2); ``'pchip'``: shape-preserving cubic
     interpolation (smooth signals: sweeps, sines). Before the first sample the
     signal is 0 (the test had not started); after the last it holds.
     """
@@ -42,7 +44,8 @@ class SampledInput:
         if mode == 'auto':
             mode = self.guess_mode(self.u)
         self.mode = mode
-        self._pchip = PchipInterpolator(self.t, self.u, extrapolate=False) if mode == 'pchip' else None
+        self._pchip = (PchipInterpolator(self.t, self.u, extrapolate=False) if mode == 'pchip' else
+                       CubicSpline(self.t, self.u, extrapolate=False) if mode == 'spline' else None)
         period = float(np.median(np.diff(self.t))) if self.t.size > 1 else 0.0
         self._eps = 1e-6 * period
         # zoh: a step seen between two samples happened somewhere in between; `lead` (0..1 of a
@@ -59,7 +62,7 @@ class SampledInput:
         noise = 1.4826 * np.median(np.abs(np.diff(d))) + 1e-12
         scale = np.max(np.abs(u)) + 1e-12
         flat = np.mean(d <= max(4.0 * noise, 1e-6 * scale))
-        return 'zoh' if flat > 0.7 else 'pchip'
+        return 'zoh' if flat > 0.7 else 'spline'
 
     def with_lead(self, lead: float) -> 'SampledInput':
         """The same samples with their steps placed `lead` periods earlier (zoh)."""
