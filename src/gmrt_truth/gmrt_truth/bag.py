@@ -115,7 +115,7 @@ def write_bag(path: str | os.PathLike, rec: dict, scenario: dict, test_kind: str
             encoder_counts=int(math.floor(e / lsb + 1e-6)), encoder_angle=e, interlock=0)))
         msgs.append((_ns(tk), 'drive/applied_demand', T[MSGS['drive/applied_demand']](
             header=header(tk), tick=j, demand=float(rec['demand'][j]), controller=ctrl, safe_stop=False,
-            fault=False, rejected=0)))
+            fault=False, rejected=0, lateness=0.0, late=False)))
         if rec.get('theta_ref') is not None:
             msgs.append((_ns(tk), 'command/reference', T[MSGS['command/reference']](
                 header=header(tk), tick=j, position=float(rec['theta_ref'][j]))))
