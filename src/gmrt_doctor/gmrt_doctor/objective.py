@@ -15,6 +15,21 @@ The encoder's sub-count offset at t = 0 is unknown (the first reading only
 says which count the dish was in): for velocity-loop tests, where the
 encoder is not in a loop, it is a nuisance parameter chosen for every
 prediction alike (on the training ticks), so that no candidate gains by it.
+
+The DAQ's own facts are nuisances too, estimated rather than assumed:
+
+* **channel skew**: each analog channel may be sampled a fraction of a
+  sample away from the instants the replay assumes (a multiplexed DAQ, a
+  test input read at the start or the end of its sample). Every prediction
+  is compared after shifting each channel by the time (within one sample
+  period) that fits it best on the training blocks;
+* **mains pick-up**: a line at 50 (or 60) Hz and its harmonics, found in the
+  nominal residual (:mod:`.mains`), is projected out of every residual;
+* **edges**: where the model's signal jumps within one sample (cmd A at a
+  step of the test input or at a DAC update), which side of the jump a
+  sample shows depends on where inside the sample period the edge fell:
+  those samples carry that uncertainty (jump^2 / 4 added to their variance),
+  for every candidate alike.
 """
 from __future__ import annotations
 
@@ -22,7 +37,7 @@ import math
 
 import numpy as np
 
-from gmrt_position_loop.quantizers import encoder_lsb
+from gmrt_common.quantizers import encoder_lsb
 
 from .recording import Recording
 from .replay import Prediction
@@ -53,26 +68,49 @@ class Split:
 class Objective:
     """Noise-weighted residuals of predictions against one recording."""
 
-    def __init__(self, rec: Recording, sigma: dict[str, float], split: Split):
+    #: channel skew searched: +-MAX_SKEW sample periods of the channel, at least MIN_SKEW_S, at most MAX_SKEW_S
+    MAX_SKEW = 1.5
+    MIN_SKEW_S = 0.004
+    MAX_SKEW_S = 0.008
+
+    def __init__(self, rec: Recording, sigma: dict[str, float], split: Split, lines: dict | None = None):
         self.rec = rec
+        #: mains pick-up per analog channel (:mod:`.mains`), projected out of every residual
+        self.lines = dict(lines or {})
         self.split = split
         self.y = rec.measured()
         self.names = [n for n in self.y if n in sigma]
         self.sigma = {n: float(sigma[n]) for n in self.names}
+        #: per-sample weights 1 / sigma_eff (edges carry their timing uncertainty), see set_edges
+        self.w = {n: np.full(self.y[n].size, 1.0 / self.sigma[n]) for n in self.names}
+        self.skew_on = True
+        self.t = {n: np.asarray(rec.times(n), dtype=float) for n in self.names}
         self.ids = {n: split.for_signal(n) for n in self.names}
-        self.mask = {n: {'train': ~split.heldout(self.ids[n]), 'heldout': split.heldout(self.ids[n]),
-                         'all': np.ones(self.ids[n].size, bool)} for n in self.names}
+        # a sample stamped at (or before) t = 0 is the state before the test began (a graph bag's
+        # first measurement precedes the drive's first current): it is not compared
+        live = {n: self.t[n] > 1e-9 for n in self.names}
+        if rec.loop == 'velocity' and rec.test_input is not None and rec.test_input.size:
+            # the last samples may read the input after its last recorded sample (a channel read a
+            # little later than the generator's): the model cannot know it there
+            t_end = float(rec.times('test_input')[-1]) - self.MAX_SKEW_S
+            live = {n: v & (self.t[n] <= t_end) if n not in ('encoder', 'demand') else v for n, v in live.items()}
+        self.mask = {n: {'train': ~split.heldout(self.ids[n]) & live[n], 'heldout': split.heldout(self.ids[n]) & live[n],
+                         'all': live[n]} for n in self.names}
         ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
         self.heldout_blocks = ho
         self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
 
     # --------------------------------------------------------- model encoder
     def encoder(self, pred: Prediction) -> np.ndarray | None:
-        """The model's encoder readings, with the sub-count offset at t = 0 chosen on the training ticks."""
+        """The model's encoder readings, with the sub-count offset at t = 0 chosen on the training ticks
+        (whenever the encoder is not inside the replayed loop: velocity-loop tests, and position-loop
+        tests replayed from their recorded demand); the count is that of the prediction's own encoder,
+        so a coarser encoder is searched across its own, coarser count."""
         if pred.encoder is None or 'encoder' not in self.names:
             return pred.encoder
         q = pred.params.effects.quantization
-        if self.rec.loop != 'velocity' or not q.enabled:
+        in_loop = self.rec.loop == 'position' and not self.rec.meta.get('demand_replay')
+        if in_loop or not q.enabled:
             return pred.encoder
         lsb = encoder_lsb(q.encoder_bits)
         y = self.y['encoder']
@@ -87,8 +125,79 @@ class Objective:
                 best, best_c = enc, c
         return best
 
+    # --------------------------------------------------------- DAQ nuisances
+    def add_step_timing(self, spread: dict[str, np.ndarray]) -> None:
+        """Widen the variance of the samples that depend on where, between two DAQ samples, a step
+        of the recorded input fell (`spread`: the reading's change over that period, from
+        Replayer.input_step_spread): the step is anywhere in the period, the model puts it at its
+        end, so the model's error there has mean square spread^2 / 3."""
+        for n, d in spread.items():
+            if n in self.w and d.shape == self.w[n].shape:
+                self.w[n] = 1.0 / np.sqrt(1.0 / self.w[n] ** 2 + d ** 2 / 3.0)
+
+    def set_edges(self, pred: Prediction) -> dict[str, int]:
+        """Mark the samples next to isolated jumps of the model's analog signals (from `pred`, the
+        nominal prediction); returns the number of marked samples per signal."""
+        out = {}
+        for n in self.names:
+            if n in ('encoder', 'demand'):
+                continue
+            yh = pred.analog[n]
+            d = np.abs(np.diff(yh))
+            if d.size < 3:
+                continue
+            nb = 0.5 * (np.r_[d[1:], 0.0] + np.r_[0.0, d[:-1]])
+            jump = np.flatnonzero((d > 6.0 * self.sigma[n]) & (d > 3.0 * nb))
+            var = np.full(yh.size, self.sigma[n] ** 2)
+            for k in jump:                       # samples k (before) and k + 1 (after the jump)
+                var[k] += d[k] ** 2 / 4.0
+                var[k + 1] += d[k] ** 2 / 4.0
+            self.w[n] = 1.0 / np.sqrt(var)
+            out[n] = int(2 * jump.size)
+        return out
+
+    def align(self, name: str, yh: np.ndarray) -> tuple[np.ndarray, float]:
+        """The prediction of one analog channel shifted by the skew (s) that fits the recording best on
+        the training blocks: (shifted prediction, skew). The skew is searched over +-MAX_SKEW sample
+        periods (at least +-MIN_SKEW_S): a multiplexed DAQ reads its channels up to a period apart,
+        and the generator's own channel may be read a little early or late on top."""
+        t = self.t[name]
+        if not self.skew_on or t.size < 8:
+            return yh, 0.0
+        dt = float(t[1] - t[0])
+        dmax = min(max(self.MAX_SKEW * dt, self.MIN_SKEW_S), self.MAX_SKEW_S)
+        m = self.mask[name]['train']
+        w2 = self.w[name][m] ** 2
+        y = self.y[name][m]
+        tm = t[m]
+
+        def cost(d):
+            return float(np.sum(w2 * (y - np.interp(tm + d, t, yh)) ** 2))
+
+        ds = np.linspace(-dmax, dmax, 17)
+        cs = np.array([cost(d) for d in ds])
+        k = int(np.argmin(cs))
+        d = float(ds[k])
+        step = float(ds[1] - ds[0])
+        lo, hi = max(d - step, -dmax), min(d + step, dmax)
+        cur = np.interp(t + d, t, yh)
+        for _ in range(3):                            # Gauss-Newton from the best grid point, within its cell
+            g = np.gradient(cur, dt)[m]
+            den = float(np.sum(w2 * g * g))
+            if den <= 0.0:
+                break
+            d_new = min(max(d + float(np.sum(w2 * (y - cur[m]) * g)) / den, lo), hi)
+            if abs(d_new - d) < 1e-3 * dt:
+                break
+            c_new = cost(d_new)
+            if c_new > cs[k]:
+                break
+            d = d_new
+            cur = np.interp(t + d, t, yh)
+        return cur, d
+
     # --------------------------------------------------------- residuals
-    def rho(self, pred: Prediction) -> dict[str, np.ndarray]:
+    def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:
         out = {}
         for n in self.names:
             if n == 'encoder':
@@ -96,8 +205,13 @@ class Objective:
             elif n == 'demand':
                 yh = pred.demand
             else:
-                yh = pred.analog[n]
-            out[n] = (self.y[n] - yh) / self.sigma[n]
+                yh, d = self.align(n, pred.analog[n])
+                if skews is not None:
+                    skews[n] = d
+            r = self.y[n] - yh
+            if n in self.lines:
+                r = self.lines[n].remove(r, self.mask[n]['train'], self.w[n])
+            out[n] = r * self.w[n]
         return out
 
     def residuals(self, pred: Prediction, part: str = 'train', rho: dict | None = None) -> np.ndarray:
