@@ -34,6 +34,7 @@
       K_amp: 12.5        # V/V, section 2.2.1 (0-12 V -> 0-150 V)
       forward_gain: 12.16  # 1, CALIBRATED with motor.L_a: the printed chain has a mid-band loop gain of 0.33 and a 2 Hz closed loop for every L_a; see README "Current loop"
       E_max: 150.0       # V, section 2.2.1 (amplifier output 0-150 V)
+      amp_lag: 0.0       # s, none: the seed's amplifier is an ideal gain (section 2.2.1); the doctor fits it
     velocity_loop:
       R1: 24000.0        # ohm, T2.3
       R2: 24000.0        # ohm, T2.3
@@ -78,6 +79,7 @@
         enabled: true
         T_c: 1.165       # N m, T2.2 (T_sf, "stiction"; the report gives one value for both)
         T_s: 1.165       # N m, T2.2
+        w_s: 0.0         # rad/s, no Stribeck curve: the seed gives one friction value (Karnopp stiction at rest)
       backlash:
         enabled: false   # section 2.1: counter-torquing assumed to remove it
         width: 0.0       # rad at the bull gear
@@ -87,6 +89,10 @@
       current_saturation:
         enabled: true
         I_max: 80.0      # A, section 3.3.2 (2 x 40 A for the single equivalent motor)
+        at: command      # the current command is clamped (section 3.3.2 gives the limit, not where it acts)
+        foldback: 0.0    # A/(rad/s), a constant limit (the seed gives one value)
+        floor: 0.0       # A, no foldback
+        soft: false      # a hard clamp
       speed_saturation:
         enabled: true
         V_max: 10.0      # V, section 2.2.1 (10 V = 2000 rpm)
@@ -97,6 +103,7 @@
       delay:
         enabled: false
         seconds: 0.0     # s, none in the seed
+        at: demand       # on the velocity demand
     design:
       kf: 0.0625         # V/A, A (kf = 0.0625: 16 A per volt of velocity-loop output, section 3.2)
     sim:

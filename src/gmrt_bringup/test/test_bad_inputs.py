@@ -27,6 +27,16 @@ ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / 'config'
 AZ = CONFIG / 'azimuth.yaml'
 SCEN = CONFIG / 'scenarios' / 'velocity_step.yaml'
+
+
+def _n_keys() -> int:
+    from gmrt_common.axis_params import AxisParams
+    from gmrt_common.params import specs
+    return len(specs(AxisParams))
+
+
+#: how many keys a full parameter set has (the partial file's message names it)
+N_KEYS = _n_keys()
 DOC = ROOT / 'docs' / 'bad_inputs.md'
 ROS2 = shutil.which('ros2') or str(ROOT / 'bin' / 'ros2')
 
@@ -65,7 +75,7 @@ CASES = [
     Case('params-extra', 'an unknown extra key', G + ('design', 'lqr', '--config', '{extra}'), 2,
          ('{extra}', "unknown key 'motor.bogus'", 'remove it')),
     Case('params-partial', 'a parameter file with one key', G + ('design', 'lqr', '--config', '{partial}'), 2,
-         ('{partial}', 'of the 88 keys are missing', 'copy config/azimuth.yaml')),
+         ('{partial}', f'of the {N_KEYS} keys are missing', 'copy config/azimuth.yaml')),
     Case('params-type', "a wrong type (R_m: 'abc')", G + ('design', 'lqr', '--config', '{wrongtype}'), 2,
          ('{wrongtype}', "key 'motor.R_m'", 'expected a number')),
     Case('params-huge-value', 'a huge value (R_m: 1e400 = inf)', G + ('design', 'lqr', '--config', '{infvalue}'), 2,
