@@ -263,24 +263,54 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
     workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
     Path(workdir).mkdir(parents=True, exist_ok=True)
     tick = progress or (lambda done, note='': None)
-    rows = []
+    # with --keep, every finished case is streamed to DIR/rows.jsonl and a bench started again on
+    # the same DIR, cases and seed goes on from there (a long bench on a shared machine is interrupted)
+    log = Path(workdir) / 'rows.jsonl' if keep is not None else None
+    rows = _resumed(log, plan, seed) if log is not None else []
+    done = {r['case'] for r in rows}
+    if rows:
+        tick(len(rows), f'{len(rows)} cases resumed from {log}')
     try:
-        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan)]
-        if jobs > 1:
+        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan) if i not in done]
+        for a in args:                  # a case the interruption left half-written is made again
+            shutil.rmtree(Path(workdir) / f'case{a[0]:03d}', ignore_errors=True)
+
+        def keep_row(r):
+            rows.append(r)
+            if log is not None:
+                with open(log, 'a') as fh:
+                    fh.write(json.dumps({'seed': seed, 'n': len(plan), **r},
+                                        default=lambda o: o.item() if hasattr(o, 'item') else str(o)) + '\n')
+            tick(len(rows), f"{r['category']}: {r['verdict']}")
+
+        if jobs > 1 and len(args) > 1:
             import multiprocessing as mp
             with mp.get_context('spawn').Pool(jobs) as pool:
                 for r in pool.imap_unordered(_star_independent, args):
-                    rows.append(r)
-                    tick(len(rows), f"{r['category']}: {r['verdict']}")
+                    keep_row(r)
         else:
             for a in args:
-                rows.append(run_case_independent(*a))
-                tick(len(rows), f"{rows[-1]['category']}: {rows[-1]['verdict']}")
+                keep_row(run_case_independent(*a))
     finally:
         if keep is None:
             shutil.rmtree(workdir, ignore_errors=True)
     rows.sort(key=lambda r: r['case'])
     return summarize_independent(rows)
+
+
+def _resumed(log: Path, plan, seed: int) -> list[dict]:
+    """The rows a bench with the same seed and number of cases already wrote to `log`."""
+    if not log.exists():
+        return []
+    out = {}
+    for line in log.read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue                     # a line cut off by the interruption
+        if r.pop('seed', None) == seed and r.pop('n', None) == len(plan) and 0 <= r.get('case', -1) < len(plan):
+            out[r['case']] = r
+    return [out[k] for k in sorted(out)]
 
 
 def _star_independent(a):
@@ -416,7 +446,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--test', default='composite', choices=sorted(TESTS),
                     help="--truth model: the test recorded (default composite); the independent truth draws its own")
     ap.add_argument('--jobs', type=int, default=1, help='cases diagnosed in parallel (default 1)')
-    ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings in DIR')
+    ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, DIR/rows.jsonl) in DIR; run again with the same DIR, '
+                         '--cases and --seed to go on after an interruption')
     args = ap.parse_args(argv)
     if args.cases < 1:
         ap.error('--cases must be at least 1')
