@@ -233,9 +233,10 @@ def test_hostile_flood_leaves_the_run_bit_identical(tmp_path, ros_domain):
     assert bags_equal({t: a[t] for t in untouched}, {t: b[t] for t in untouched}) == []
     _, _, rows, _ = replay(tmp_path / 'flood')
     assert rows and all(r['identical'] for r in rows), [r for r in rows if not r['identical']]
-    # the summary: rejected counts per node and topic, each at most what was sent there
+    # the summary: rejected counts per node and topic, each at most what was sent there (every line of
+    # gmrt up's stderr starts with its '[gmrt up] ' tag)
     table = dict(((m.group(1), m.group(2)), int(m.group(3))) for m in
-                 re.finditer(r'^\s+(plant|drive)\s+(\S+)\s+(\d+)$', res.stderr, re.M))
+                 re.finditer(r'^\[gmrt up\]\s+(plant|drive)\s+(\S+)\s+(\d+)$', res.stderr, re.M))
     for node, topic in (('plant', 'drive/current'), ('drive', 'plant/measurement'),
                         ('drive', 'position_loop/demand'), ('plant', 'wind/torque')):
         n = next((v for (nd, tp), v in table.items() if nd == node and tp.startswith(topic)), 0)
