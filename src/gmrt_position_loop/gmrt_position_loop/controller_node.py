@@ -66,6 +66,7 @@ class ControllerNode(GraphNode):
         self.topic_of = {'enc': TOPICS['encoder'], 'ref': TOPICS['reference'], 'applied': TOPICS['applied'],
                          'dstate': TOPICS['drive_state']}
         self.next_tick = 0
+        self.lost: tuple[int, int, set[str]] | None = None   # (first tick ns, ticks skipped, topics)
         self.t_start = time.monotonic()
         qos = LOCKSTEP_SUB_QOS if self.mode == 'lockstep' else REALTIME_SUB_QOS
         self.create_subscription(Measurement, TOPICS['encoder'], self.on_encoder, qos)
@@ -143,18 +144,43 @@ class ControllerNode(GraphNode):
     def try_tick(self) -> None:
         while True:
             t = self.next_tick * self.period
-            if t not in self.enc:
-                self.wait_for(f'{TOPICS["encoder"]} at {t / 1e9:.4f} s')
-                return
-            prev = t - self.rates.tick
-            if not self._ready('ref', self.ref, t):
-                return
-            if t > 0 and not self._ready('applied', self.applied, prev):
-                return
-            if self.needs_drive_state and not self._ready('dstate', self.dstate, t):
+            needs = [('enc', self.enc, t), ('ref', self.ref, t)]
+            if t > 0:
+                needs.append(('applied', self.applied, t - self.rates.tick))
+            if self.needs_drive_state:
+                needs.append(('dstate', self.dstate, t))
+            lost = [what for what, buf, key in needs if key not in buf and any(k > key for k in buf)]
+            if lost:
+                self._skip_lost(t, lost)
+                continue
+            if not all(self._ready(what, buf, key) for what, buf, key in needs):
                 return
             self.wait_for('')
+            if self.lost is not None:
+                self._report_lost(t)
             self.tick(t)
+
+    def _skip_lost(self, t: int, lost: list[str]) -> None:
+        """Lockstep: an input of tick t is gone for good - a later message of its topic is in, and each
+        input has one publisher whose reliable messages arrive in order: it fell out of the publisher's
+        history (the last LOCKSTEP_QOS.depth messages) while this node was stopped or starved. Waiting
+        would stall this controller for ever; it skips the tick (its answer could only be stale: the
+        drive has gone on without it, in its safe stop or with another controller)."""
+        first, skipped, topics = self.lost or (t, 0, set())
+        self.lost = (first, skipped + 1, topics | {self.topic_of[w] for w in lost})
+        self.next_tick += 1
+        keep = self.next_tick * self.period - self.rates.tick
+        for buf in (self.enc, self.ref, self.applied, self.dstate):
+            for old in [k for k in buf if k < keep]:
+                del buf[old]
+
+    def _report_lost(self, t: int) -> None:
+        first, skipped, topics = self.lost
+        self.lost = None
+        self.emit('inputs_lost', 'fault', ', '.join(sorted(topics)),
+                  f'{", ".join(sorted(topics))} lost from {first / 1e9:.3f} s (out of the publishers\' history of '
+                  f'{LOCKSTEP_QOS.depth} messages while this node was stopped or starved): {skipped} ticks skipped, '
+                  f'resumed at {t / 1e9:.3f} s', t)
 
     def tick(self, t: int) -> None:
         enc = self.enc.pop(t, self.last['enc'])
