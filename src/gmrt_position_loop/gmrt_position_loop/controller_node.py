@@ -65,6 +65,9 @@ class ControllerNode(GraphNode):
         self.last = {'enc': (0.0, 0.0, 0.0), 'ref': 0.0, 'applied': None, 'dstate': (0.0, 0.0)}
         self.topic_of = {'enc': TOPICS['encoder'], 'ref': TOPICS['reference'], 'applied': TOPICS['applied'],
                          'dstate': TOPICS['drive_state']}
+        #: how often each input's publisher publishes (ns): the span of its history
+        self.spacing = {'enc': self.rates.tick, 'ref': self.rates.tick, 'applied': self.rates.tick,
+                        'dstate': self.rates.state}
         self.next_tick = 0
         self.lost: tuple[int, int, set[str]] | None = None   # (first tick ns, ticks skipped, topics)
         self.t_start = time.monotonic()
@@ -149,7 +152,8 @@ class ControllerNode(GraphNode):
                 needs.append(('applied', self.applied, t - self.rates.tick))
             if self.needs_drive_state:
                 needs.append(('dstate', self.dstate, t))
-            lost = [what for what, buf, key in needs if key not in buf and any(k > key for k in buf)]
+            lost = [what for what, buf, key in needs if key not in buf and buf
+                    and max(buf) - key >= LOCKSTEP_QOS.depth * self.spacing[what]]
             if lost:
                 self._skip_lost(t, lost)
                 continue
@@ -161,11 +165,13 @@ class ControllerNode(GraphNode):
             self.tick(t)
 
     def _skip_lost(self, t: int, lost: list[str]) -> None:
-        """Lockstep: an input of tick t is gone for good - a later message of its topic is in, and each
-        input has one publisher whose reliable messages arrive in order: it fell out of the publisher's
-        history (the last LOCKSTEP_QOS.depth messages) while this node was stopped or starved. Waiting
-        would stall this controller for ever; it skips the tick (its answer could only be stale: the
-        drive has gone on without it, in its safe stop or with another controller)."""
+        """Lockstep: an input of tick t is gone for good - a message of its topic stamped at least
+        LOCKSTEP_QOS.depth publication periods later is in, so its one publisher has published that many
+        since and no longer holds it (KEEP_LAST history): it fell out while this node was stopped or
+        starved. (A merely later message proves nothing: a reader matched late gets the history after
+        live messages.) Waiting would stall this controller for ever; it skips the tick (its answer
+        could only be stale: the drive has gone on without it, in its safe stop or with another
+        controller)."""
         first, skipped, topics = self.lost or (t, 0, set())
         self.lost = (first, skipped + 1, topics | {self.topic_of[w] for w in lost})
         self.next_tick += 1
