@@ -269,6 +269,8 @@ class GraphLaunch:
         self.stop_reason = ''
         self.sim_ns = 0
         self._progress: dict = {}
+        self.demand_stamps: dict[str, int] = {}     # recording: newest stamp of each <controller>/demand
+        self.end_ns = int(round(sc.duration * 1e9))
         self.last_msg_wall = time.monotonic()
         self.t_end_wall = None
         self.statuses: dict[str, object] = {}
@@ -628,6 +630,11 @@ class GraphLaunch:
     def _record(self, w, topic, raw) -> None:
         self.last_msg_wall = time.monotonic()
         w.write(topic, raw)
+        if topic.endswith('/demand'):
+            from gmrt_bringup.bag import header_stamp_ns
+            ns = header_stamp_ns(raw)
+            if ns <= self.end_ns:            # (a far-future stamp is a hostile message, not progress)
+                self.demand_stamps[topic] = max(self.demand_stamps.get(topic, -1), ns)
         if topic in self._progress:
             from gmrt_bringup.bag import header_stamp_ns
             self._progress[topic] = header_stamp_ns(raw)
@@ -657,6 +664,14 @@ class GraphLaunch:
             if 'drive' in want and 'plant' in want:
                 matched = (node.count_subscribers('plant/measurement') >= 1 + bool(self.record)
                            and node.count_subscribers('drive/current') >= 1 + bool(self.record))
+            # every controller reads the lockstep inputs from the first tick: one that subscribes late (the
+            # LQG designs its gains first) would find the oldest ones gone from the publishers' history (or,
+            # inactive, fall behind the run's end): its demands would depend on the machine's timing
+            ctrls = want & set(CONTROLLER_NODES)
+            for topic, n in (('plant/encoder', len(ctrls)), ('drive/applied_demand', len(ctrls)),
+                             ('command/reference', len(ctrls) if 'command_source' in want else 0),
+                             ('drive/state', int('lqg' in want))):
+                matched = matched and (not n or node.count_subscribers(topic) >= n + bool(self.record))
             # the open-loop sources pace on /clock: they (and this runner) must hear it from the start
             clock_readers = 1 + len(want & {'command_source', 'wind'})
             matched = matched and node.count_subscribers('/clock') >= clock_readers
@@ -708,6 +723,7 @@ class GraphLaunch:
                          f'takes over if it was the active controller)')
             if self.sim_ns >= end_ns:
                 self.t_end_wall = time.monotonic()
+                self._wait_last_demands(end_ns)
                 # let the last messages (drive state at the end, statuses) arrive
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < 5.0 and time.monotonic() - self.last_msg_wall < 0.5:
@@ -723,6 +739,37 @@ class GraphLaunch:
                 self.log(f'watchdog: sim time has not advanced for {now - last_move:.0f} s (at '
                          f'{self.sim_ns / 1e9:.3f} s): {self.stall_cause()}; stopping the graph')
                 return EXIT_STALLED
+            time.sleep(0.05)
+
+    def _wait_last_demands(self, end_ns: int) -> None:
+        """Recording: wait until every running controller of ours has answered its last tick before the end.
+
+        An inactive controller is off the lockstep's critical path (the drive does not wait for it) and may
+        lag behind the plant; stopping the graph when the plant ends would cut its demands at a point that
+        depends on the machine's load. It is waited for as long as it makes progress (a stopped or stuck one
+        for at most the watchdog period)."""
+        from gmrt_common.graph import controller_period
+        if not self.record or self.sc.graph.mode != 'lockstep':
+            return
+        lost = {m.topic for m in self.events if m.kind == 'safe_stop'}    # the drive has given up on them
+        due = {}
+        for c in CONTROLLER_NODES:
+            if (c in self.procs and c not in self.gone and self.procs[c].poll() is None
+                    and f'{c}/demand' not in lost):
+                period = controller_period(self.sc.params, c)
+                due[f'{c}/demand'] = (end_ns - 1) // period * period
+        last_seen, last_move = dict(self.demand_stamps), time.monotonic()
+        while not self.stop_requested:
+            late = {t: ns for t, ns in due.items() if self.demand_stamps.get(t, -1) < ns}
+            if not late:
+                return
+            if self.demand_stamps != last_seen:
+                last_seen, last_move = dict(self.demand_stamps), time.monotonic()
+            elif time.monotonic() - last_move > self.watchdog:
+                self.log('the run ended before ' + ', '.join(
+                    f'{t} answered its last tick {ns / 1e9:.3f} s (it is at '
+                    f'{self.demand_stamps.get(t, -1) / 1e9:.3f} s)' for t, ns in sorted(late.items())))
+                return
             time.sleep(0.05)
 
     def stall_cause(self) -> str:
