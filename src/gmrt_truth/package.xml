@@ -14,7 +14,8 @@
   <!-- only the tests use the project's simulator (nominal agreement) and the doctor's bag reader -->
   <test_depend>gmrt_sim</test_depend>
   <test_depend>gmrt_position_loop</test_depend>
-  <test_depend>gmrt_doctor</test_depend>
+  <!-- the tests read the bags back with gmrt_doctor.bagio (the documented contract); not a declared
+       dependency: the doctor depends on the truth (its bench), and colcon refuses a cycle -->
   <test_depend>python3-pytest</test_depend>
 
   <export>
