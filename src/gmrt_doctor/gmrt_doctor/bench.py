@@ -290,7 +290,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
                     keep_row(r)
         else:
             for a in args:
-                keep_row(run_case_independent(*a))
+                keep_row(_star_independent(a))
     finally:
         if keep is None:
             shutil.rmtree(workdir, ignore_errors=True)
@@ -314,7 +314,25 @@ def _resumed(log: Path, plan, seed: int) -> list[dict]:
 
 
 def _star_independent(a):
-    return run_case_independent(*a)
+    """A case, or the row of its failure: an exception in a case (a StopIteration above all, which a
+    pool's result iterator would take for its own end and stop the bench early, silently) counts as a
+    wrong answer and is printed, and the bench goes on."""
+    try:
+        return run_case_independent(*a)
+    except Exception as exc:         # noqa: BLE001 - one case's failure is the bench's finding
+        import traceback
+        case = json.loads(a[1])
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        print(f'doctor-bench: case {a[0]} failed: {type(exc).__name__}: {exc} '
+              f'({Path(where.filename).name}:{where.lineno})', file=sys.stderr)
+        row = {'case': a[0], 'category': case['category'],
+               'truth': [f"{e['family']}/{e['form']}" for e in case.get('effects', [])],
+               'truth_describe': '', 'test': case.get('test', {}).get('kind'), 'verdict': 'error',
+               'found': [], 'explained_share': None, 'seconds': 0.0, 'simulations': 0, 'truth_seconds': None,
+               'right': False, 'error': f'{type(exc).__name__}: {exc}'}
+        if case['category'] == 'two':
+            row['one_of_two'] = False
+        return row
 
 
 def summarize(rows: list[dict]) -> dict:

@@ -230,7 +230,10 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                                          f'{100 * ck.share:.1f} % of the whole mismatch (needs '
                                          f'{100 * NEXT_SHARE:.0f} % and {100 * NEXT_MIN:.0f} %)')
             break
-        s = next(s for s in stacked if s.members[-1].key == ck.key)
+        s = next((s for s in stacked if s.members[-1].key == ck.key), None)
+        if s is None:        # the pick is not one of this round's new members (never expected): stop here
+            rounds[-1]['stopped'] = f'{ck.key} is not among the stacked candidates of this round'
+            break
         vals = s.member_values(ck.fit.values)
         found = [(c, v, h) for (c, _, h), v in zip(found, vals[:-1])] + [(s.members[-1], vals[-1], ck)]
         current = ck.fit
