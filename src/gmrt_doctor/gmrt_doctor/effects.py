@@ -938,7 +938,6 @@ class Flux(Deviation):
 # ================================================================ sensors
 class _SensorScale(Candidate):
     signal = ''
-    key = ''
 
     def __init__(self, family, form, acts_at, doc):
         super().__init__(family, form, acts_at, doc, f'{self.signal} recorded with some amplitude',
