@@ -520,7 +520,6 @@ class Replayer:
         rec = self.rec
         analog, aux, fine = {}, {}, {}
         if rec.t is not None:
-            t32 = None
             for name in ANALOG:
                 if name in rec.analog:
                     y = res.signal(name)
@@ -528,9 +527,7 @@ class Replayer:
                         y = y + self._feedthrough(sim, res, res.t, sc)
                     yc = self.read(name, res.t, y)
                     analog[name] = np.interp(rec.times(name), res.t, yc)
-                    if t32 is None:
-                        t32 = res.t
-                    fine[name] = (t32, yc.astype(np.float32))
+                    fine[name] = (res.t, yc.astype(np.float32))
             idx = self._index(res.t, rec.t)
             for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
                 aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
@@ -573,10 +570,6 @@ class Replayer:
         """How the DAQ read each channel ('instantaneous' or 'averaged' over its sample period)."""
         self.convention.update(convention)
         self._runs.clear()
-
-    def sample(self, name: str, t_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The model's signal `y` (at the simulator's rows `t_sim`) as the DAQ reads channel `name`."""
-        return np.interp(self.rec.times(name), t_sim, self.read(name, t_sim, y))
 
     def read(self, name: str, t_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The model's signal `y` at the simulator's rows as the DAQ would read channel `name` there
