@@ -84,6 +84,7 @@
         foldback: 0.0    # A/(rad/s), a constant limit (the seed gives one value)
         floor: 0.0       # A, no foldback
         soft: false      # a hard clamp
+        armature_gain: 20.0  # V/A, the limiter's cut-back when at: armature (unused otherwise)
       speed_saturation:
         enabled: true
         V_max: 10.0      # V, section 2.2.1 (10 V = 2000 rpm)

@@ -143,13 +143,17 @@ class CurrentLoopBandwidth:
 class CurrentSaturation:
     enabled: bool = param('', doc='current limit on the current command')
     I_max: float = param('A', 0.1, 1e4, 'current limit of the equivalent motor')
-    at: str = param('', doc="where the limit acts: command (the counter-torque card's output, cmd A, is clamped) or "
-                            "current_loop (inside the MCC card, on its current reference: cmd A is not clamped)",
-                    choices=('command', 'current_loop'))
+    at: str = param('', doc="where the limit acts: command (the counter-torque card's output, cmd A, is clamped), "
+                            "current_loop (inside the MCC card, on its current reference: cmd A is not clamped) or "
+                            "armature (the amplifier's own limiter on the armature current: E_a cut back by "
+                            "armature_gain per ampere above I_max)",
+                    choices=('command', 'current_loop', 'armature'))
     foldback: float = param('A/(rad/s)', 0.0, 100.0, 'the limit falls by this much per rad/s of motor speed '
                                                       '(a speed foldback; 0: a constant limit)')
     floor: float = param('A', 0.0, 1e4, 'the lowest the foldback takes the limit')
     soft: bool = param('', doc='a soft limit, I_max tanh(I / I_max), instead of a hard clamp')
+    armature_gain: float = param('V/A', 0.0, 1e4, 'at: armature: amplifier volts cut back per ampere of armature '
+                                                  'current above I_max (the limiter\'s stiffness)')
 
 
 @dataclasses.dataclass(frozen=True)

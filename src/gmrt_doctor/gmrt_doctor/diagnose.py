@@ -43,12 +43,12 @@ __all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE']
 
 #: least share of the nominal model's excess held-out residual the effects must explain for a verdict
 EXPLAINED_MIN = 0.5
-#: least share of the *remaining* excess residual an added effect must explain (forward selection),
-#: and least share of the nominal model's excess
-NEXT_SHARE = 0.4
-NEXT_MIN = 0.02
+#: least share of the *remaining* excess held-out residual an added effect must explain (forward
+#: selection, which goes on only while a signal stands above its noise floor: a second effect that is
+#: small beside a large first one is still a finding when it explains what is left)
+NEXT_SHARE = 0.1
 #: families carried into the next round of forward selection (by their gain in the first round)
-NEXT_FAMILIES = 4
+NEXT_FAMILIES = 6
 #: forms refined after the coarse grids (the rest are screened out): at most, and at least this
 #: share of the best grid improvement
 REFINE_MAX = 8
@@ -192,7 +192,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                     lambda f, note: tick(0.05 + share_budget * f, note))
     hyps, chosen = pick(score_fits(fits, nominal, obj, located, excess0), obj)
     rounds = [{'base': 'nominal', 'picked': chosen.key if chosen else None,
-               'ranking': [h.key for h in hyps if h.status == 'fitted'][:8]}]
+               'ranking': [h.key for h in hyps if h.status == 'fitted'][:8], 'scores': _scores(hyps)}]
     located_any = bool(located.get('mismatched_signals'))
     found: list[tuple[Candidate, dict, Hypothesis]] = []
     if chosen is not None and not located_any:
@@ -203,9 +203,21 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         found.append((_cand(cands, chosen), dict(chosen.fit.values), chosen))
     current = chosen.fit if chosen is not None else None
 
-    # ---- forward selection
+    # ---- forward selection: the families carried on are those that fitted (significant or not), then
+    # those whose coarse grid lowered the training cost at all (a second effect is often screened out in
+    # the first round, beside a first one that dominates), best first
+    c_nom = obj.cost(nominal, 'train')
+    lowered: dict[str, float] = {}
+    for f in fits:
+        if f.status in ('fitted', 'screened') and math.isfinite(f.cost_train) and f.cost_train < c_nom:
+            lowered[f.name] = max(lowered.get(f.name, 0.0), c_nom - f.cost_train)
     order = [h.effect for h in hyps if h.status == 'fitted' and (h.significant or h.gain >= 0.01)]
+    order += sorted((fam for fam in lowered if fam not in order), key=lambda fam: -lowered[fam])
     while found and len(found) < max_effects:
+        left, _ = locate(rec, current.pred, sigma, obj)
+        if not left.get('mismatched_signals'):
+            rounds[-1]['stopped'] = 'every signal is at its noise floor with the effects found so far'
+            break
         have = {c.family for c, _, _ in found}
         nxt = [f for f in dict.fromkeys(order) if f not in have][:NEXT_FAMILIES]
         stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
@@ -221,14 +233,13 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
             f.key = s.members[-1].key
         hk, ck = pick(score_fits(fits_k, current.pred, obj, located, excess0), obj, exclude=have)
         rounds.append({'base': '+'.join(c.key for c, _, _ in found), 'picked': ck.key if ck else None,
-                       'ranking': [h.key for h in hk if h.status == 'fitted'][:8]})
+                       'ranking': [h.key for h in hk if h.status == 'fitted'][:8], 'scores': _scores(hk)})
         remaining = max(obj.cost(current.pred, 'heldout') - obj.n['heldout'], 1e-9)
         more = ck.share * excess0 / remaining if ck is not None else 0.0
-        if ck is None or more < NEXT_SHARE or ck.share < NEXT_MIN:
+        if ck is None or more < NEXT_SHARE:
             if ck is not None:
-                rounds[-1]['stopped'] = (f'{ck.key} explains {100 * more:.1f} % of what remains and '
-                                         f'{100 * ck.share:.1f} % of the whole mismatch (needs '
-                                         f'{100 * NEXT_SHARE:.0f} % and {100 * NEXT_MIN:.0f} %)')
+                rounds[-1]['stopped'] = (f'{ck.key} explains {100 * more:.1f} % of what remains '
+                                         f'(needs {100 * NEXT_SHARE:.0f} %)')
             break
         s = next((s for s in stacked if s.members[-1].key == ck.key), None)
         if s is None:        # the pick is not one of this round's new members (never expected): stop here
@@ -260,6 +271,22 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
                      seconds=time.monotonic() - t0, n_sims=cache.runs + _REMOTE_SIMS.pop('n', 0),
                      effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
+
+
+def _scores(hyps: list[Hypothesis], n: int = 6) -> list[dict]:
+    """A round's best candidates as the report lists them: held-out gain, share of the nominal model's
+    excess they explain, and whether they could be claimed (or why they were not fitted)."""
+    out = []
+    for h in hyps:
+        if len(out) >= n:
+            break
+        if h.status == 'fitted':
+            out.append({'key': h.key, 'heldout_gain': h.gain, 'share': h.share, 'z': h.z,
+                        'significant': h.significant, 'claimable': h.claimable})
+    screened = [h.key for h in hyps if h.status != 'fitted']
+    if screened:
+        out.append({'not_fitted': screened})
+    return out
 
 
 def _weigh(obj: Objective, rp: Replayer, p: AxisParams, nominal: Prediction) -> dict[str, int]:

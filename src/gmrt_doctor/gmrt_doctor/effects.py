@@ -34,7 +34,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import replace
 from gmrt_common.quantizers import encoder_lsb
 from gmrt_velocity_loop.bandwidth import current_loop_bandwidth
-from gmrt_velocity_loop.current_loop import dc_gain
+from gmrt_velocity_loop.current_loop import dc_gain, v_cmd_limit
 from gmrt_velocity_loop.velocity_loop import coefficients
 
 from .recording import Recording
@@ -537,6 +537,13 @@ class CommandClamp(_CurrentLimit):
                 'effects.current_saturation.I_max': float(v['I_max'])}
 
 
+def _keep_command_clamp(p: AxisParams, keys: dict) -> dict:
+    """`keys` (a limit moved off the card's output) plus the card's clamp as `p` has it: a limit found
+    inside the MCC card or in the amplifier comes on top of the configured current-command clamp (cmd A
+    still stops at min(rail, I_max / DC gain) of the config), it does not replace it."""
+    return {**keys, 'velocity_loop.V_cmd_max': float(v_cmd_limit(p))}
+
+
 class InnerLimit(_CurrentLimit):
     soft = False
 
@@ -552,10 +559,10 @@ class InnerLimit(_CurrentLimit):
                 'effects.current_saturation.floor': 0.0, 'effects.current_saturation.soft': self.soft}
 
     def apply(self, p, v):
-        return replace(p, self._keys(v))
+        return replace(p, _keep_command_clamp(p, self._keys(v)))
 
     def changes(self, pc, pf, v):
-        return self._keys(v)
+        return _keep_command_clamp(pc, self._keys(v))
 
     def _level(self, v, omega):
         return np.maximum(v['I_max'] - v.get('slope', 0.0) * np.abs(omega), 0.0)
@@ -625,6 +632,58 @@ class SoftLimit(InnerLimit):
         if v['I_max'] > 2.0 * lim:
             return f'a soft limit towards {v["I_max"]:.0f} A bends the current by under 8 % at {lim:.0f} A'
         return None
+
+
+class ArmatureLimit(_CurrentLimit):
+    """The SCR amplifier's own fast limiter on the armature current: above I_max its output voltage is cut
+    back by G (V/A) per ampere of excess, so the current settles a little above I_max (I_max + its droop);
+    neither cmd A nor the MCC card's reference shows it, and the PI winds up behind it."""
+
+    def __init__(self):
+        super().__init__('current_saturation', 'armature', 'SCR amplifier (armature current)',
+                         "the amplifier's own limiter on the armature current: E_a cut back by G per ampere "
+                         'above I_max (the current holds near I_max + its droop; cmd A does not show it)',
+                         'currents near the limit (large velocity steps or fast reversals)',
+                         (Param('I_max', 5.0, 150.0, 'log', 'A'), Param('armature_gain', 1.0, 500.0, 'log', 'V/A')))
+
+    def nominal(self, p):
+        cs = p.effects.current_saturation
+        return {**super().nominal(p), 'armature_gain': cs.armature_gain if cs.armature_gain > 0 else 20.0}
+
+    def grid(self, p):
+        return [{'I_max': i, 'armature_gain': g} for i in (30.0, 40.0, 50.0, 60.0, 70.0) for g in (6.0, 12.0, 25.0, 50.0)]
+
+    def _keys(self, v):
+        return {'effects.current_saturation.enabled': True, 'effects.current_saturation.at': 'armature',
+                'effects.current_saturation.I_max': float(v['I_max']),
+                'effects.current_saturation.armature_gain': float(v['armature_gain']),
+                'effects.current_saturation.foldback': 0.0, 'effects.current_saturation.floor': 0.0,
+                'effects.current_saturation.soft': False}
+
+    def apply(self, p, v):
+        return replace(p, _keep_command_clamp(p, self._keys(v)))
+
+    def changes(self, pc, pf, v):
+        return _keep_command_clamp(pc, self._keys(v))
+
+    def report(self, p, v):
+        return {'I_max': float(v['I_max']), 'I_threshold': float(v['I_max']),
+                'armature_gain': float(v['armature_gain'])}
+
+    def units(self):
+        return {'I_max': 'A (where it held the current)', 'I_threshold': 'A', 'armature_gain': 'V/A'}
+
+    def primary(self, p, v):
+        return ['I_threshold']
+
+    def report_run(self, p, v, pred):
+        """The current the limiter held (threshold + droop) in the fitted run, as a recording shows it."""
+        a = pred.aux if pred is not None else {}
+        if 'I_a' not in a:
+            return {}
+        i = np.abs(a['I_a'])
+        on = i > v['I_max']
+        return {'I_max': float(np.mean(i[on]))} if on.any() else {}
 
 
 class AmplifierVoltage(_CurrentLimit):
@@ -1097,7 +1156,7 @@ def library() -> list[Candidate]:
     """Every form of every family, in a fixed order."""
     return [CoulombStiction(), CoulombViscous(), Stribeck(), Backlash(),
             CurrentLoopGain(), Inductance(), AmplifierLag(),
-            CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), AmplifierVoltage(), Quantization(),
+            CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), ArmatureLimit(), AmplifierVoltage(), Quantization(),
             DemandDelay(), TachoDelay(), CommandDelay(),
             LoadInertia(), MotorInertia(), StructureStiffness(), GearboxStiffness(),
             MotorResistance(), TorqueConstant(), Flux(),

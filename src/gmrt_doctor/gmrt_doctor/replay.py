@@ -73,9 +73,11 @@ def _model_key(p: AxisParams):
             g = dataclasses.replace(g, **{k: 0.0 for k in drop})
         groups.append(g)
     e = p.effects
-    inner = e.current_saturation.enabled and e.current_saturation.at == 'current_loop'
+    cs = e.current_saturation
+    inner = cs.enabled and cs.at == 'current_loop'
+    armature = cs.armature_gain if cs.enabled and cs.at == 'armature' else None   # in the mode matrices
     loop_delay = e.delay.at if e.delay.enabled and e.delay.seconds > 0 and e.delay.at != 'demand' else None
-    return tuple(groups) + (inner, loop_delay)
+    return tuple(groups) + (inner, armature, loop_delay)
 
 
 #: parameters whose every entry in the continuous mode matrices is affine in the
@@ -138,7 +140,7 @@ class _Family:
 
     def model(self, p: AxisParams) -> AnalogModel | None:
         """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
-        if p.sim != self.p0.sim or _model_key(p)[-2:] != _model_key(self.p0)[-2:]:
+        if p.sim != self.p0.sim or _model_key(p)[-3:] != _model_key(self.p0)[-3:]:
             return None
         if (p.current_loop.amp_lag > 0.0) != (self.p0.current_loop.amp_lag > 0.0):
             return None                       # the amplifier lag adds a state
@@ -175,7 +177,7 @@ class _Family:
 
 def _structure(p: AxisParams):
     """Models of one structure share a family (same states, inputs and modes)."""
-    return _model_key(p)[-2:] + (p.current_loop.amp_lag > 0.0, p.sim)
+    return _model_key(p)[-3:] + (p.current_loop.amp_lag > 0.0, p.sim)
 
 
 class SimCache:
@@ -529,7 +531,7 @@ class Replayer:
                     analog[name] = np.interp(rec.times(name), res.t, yc)
                     fine[name] = (res.t, yc.astype(np.float32))
             idx = self._index(res.t, rec.t)
-            for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd'):
+            for name in ('omega_m', 'E_a', 'V_cmd_free', 'V_cmd', 'I_a'):
                 aux[name] = self._at(res.t, res.signal(name), rec.t, idx)
             aux['V_cmd_limit'] = np.full(rec.t.size, v_cmd_limit(sim.p))
             aux['E_max'] = np.full(rec.t.size, sim.p.current_loop.E_max)

@@ -68,6 +68,28 @@ def test_current_limit_inside_the_mcc_card_is_not_a_resistance(azimuth):
     assert d.effects[0].params['I_max'] == pytest.approx(52.0, rel=0.02)
 
 
+def test_armature_current_limiter_is_named_in_its_own_form(azimuth):
+    """The amplifier's own limiter on the armature current (E_a cut back above I_max): a current limit
+    acting after the MCC card, neither cmd A nor the card's reference shows it; not a resistance change."""
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.truth import synthesize
+    truth = replace(azimuth, {'effects.current_saturation.I_max': 48.0, 'effects.current_saturation.at': 'armature',
+                              'effects.current_saturation.armature_gain': 15.0})
+    rec = synthesize(truth, 'composite', np.random.default_rng(5))
+    d = diagnose(rec, azimuth, candidates=_lib('current_saturation', 'motor_resistance'), jobs=2, max_effects=1)
+    assert d.verdict == 'current_saturation'
+    e = d.effects[0]
+    assert e.hypothesis.form == 'armature'
+    # threshold and stiffness trade against each other (found 49.5 A, within 2 sd); the current the limiter
+    # held is what the recording pins: the truth's own run held it at the same level
+    assert e.params['I_threshold'] == pytest.approx(48.0, rel=0.05)
+    i = np.abs(d.final.pred.aux['I_a'])
+    from gmrt_doctor.replay import Replayer
+    it = np.abs(Replayer(rec, truth).run(truth).aux['I_a'])
+    assert e.params['I_max'] == pytest.approx(float(np.mean(it[it > 48.0])), rel=0.01)
+    assert i.max() == pytest.approx(it.max(), rel=0.01)
+
+
 def test_two_effects_found_with_a_joint_refit(azimuth):
     from gmrt_doctor.diagnose import diagnose
     from gmrt_doctor.truth import synthesize

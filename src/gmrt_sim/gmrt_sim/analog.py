@@ -5,8 +5,11 @@ the tacho feeding back; everything between the DAC and the encoder. The
 assembly is linear in each *mode* of its piecewise-linear elements:
 
 * clamp     the current command sits on the current limit (one per motor; a
-            second channel when the limit acts inside the MCC card:
-            ``effects.current_saturation.at: current_loop``)
+            second channel when the limit acts inside the MCC card,
+            ``effects.current_saturation.at: current_loop``, or is the
+            amplifier's own limiter on the armature current, ``at: armature``:
+            above I_max the amplifier's voltage is cut back by
+            ``armature_gain`` (V/A) per ampere of excess current)
 * saturated the amplifier output E_a sits on +-E_max, v5 held (one per motor)
 * gap       the pinion is inside the backlash dead band (one per mesh)
 
@@ -90,6 +93,11 @@ def _inner_limit(p: AxisParams) -> bool:
     return bool(cs.enabled and cs.at == 'current_loop')
 
 
+def _armature_limit(p: AxisParams) -> bool:
+    cs = p.effects.current_saturation
+    return bool(cs.enabled and cs.at == 'armature')
+
+
 def _loop_delay(p: AxisParams) -> str | None:
     """'tacho' or 'current_command' when a transport delay acts inside the loop, else None."""
     d = p.effects.delay
@@ -100,18 +108,21 @@ def topology(p: AxisParams) -> Topology:
     if p.sim.motors == 'pair':
         if p.sim.load != 'antenna':
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
-        if _inner_limit(p) or _loop_delay(p):
+        if _inner_limit(p) or _armature_limit(p) or _loop_delay(p):
             raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
                              "the demand only (effects.current_saturation.at: command, effects.delay.at: demand)")
         return PAIR
-    inner, dl = _inner_limit(p), _loop_delay(p)
-    if not inner and not dl:
+    inner, arm, dl = _inner_limit(p), _armature_limit(p), _loop_delay(p)
+    if not inner and not arm and not dl:
         return EQUIVALENT
-    inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('V_fb',) if dl else ())
-    outputs = OUTPUTS + (('V_ref_free',) if inner else ())
-    clamp = EQUIVALENT.clamp + ((('V_ref_free', 'V_ref_hold'),) if inner else ())
+    inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('I_a_hold',) if arm else ()) + \
+        (('V_fb',) if dl else ())
+    outputs = OUTPUTS + (('V_ref_free',) if inner else ()) + (('I_a_free',) if arm else ())
+    clamp = EQUIVALENT.clamp + ((('V_ref_free', 'V_ref_hold'),) if inner else ()) + \
+        ((('I_a_free', 'I_a_hold'),) if arm else ())
     fb = None if not dl else (('V_tacho', 'V_fb') if dl == 'tacho' else ('V_cmd', 'V_fb'))
-    name = 'equivalent' + ('+inner_limit' if inner else '') + (f'+{dl}_delay' if dl else '')
+    name = 'equivalent' + ('+inner_limit' if inner else '') + ('+armature_limit' if arm else '') + \
+        (f'+{dl}_delay' if dl else '')
     return Topology(name, inputs, outputs, clamp=clamp, sat=EQUIVALENT.sat, backlash=EQUIVALENT.backlash,
                     friction=EQUIVALENT.friction, feedback=fb)
 
@@ -132,7 +143,7 @@ def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.Sta
 
 
 def _equivalent(p, clamped, saturated, gap, open_tacho):
-    inner, dl = _inner_limit(p), _loop_delay(p)
+    inner, arm, dl = _inner_limit(p), _armature_limit(p), _loop_delay(p)
     if p.sim.load == 'antenna':
         mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
         theta = 'theta_c'
@@ -162,9 +173,18 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
         blocks.append(ct.ss([], [], [], D, inputs=[ref, 'V_ref_hold'], outputs=['V_ref', 'V_ref_free'],
                             name='mcc_limit'))
         ref = 'V_ref'
+    if arm:
+        # the amplifier's own limiter: above I_max its output is cut back by G (V/A) per ampere of excess,
+        # E_a = E_amp - G (I_a - I_hold), I_hold = +-I_max (continuous where the limiter engages)
+        G = p.effects.current_saturation.armature_gain
+        D = np.array([[1.0, -G, G], [0.0, 1.0, 0.0]]) if clamped[1] else np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        blocks.append(ct.ss([], [], [], D, inputs=['E_amp', 'I_a', 'I_a_hold'], outputs=['E_a', 'I_a_free'],
+                            name='armature_limit'))
+        mcc = _relabel(mcc, outputs=['E_amp', 'dv5_free'])
     blocks.append(_relabel(mcc, inputs=[ref, 'I_a']) if ref != 'V_cmd' else mcc)
     outlist = ['omega_m', theta, 'I_a', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free', 'V_tacho', 'delta_mesh']
     outlist += ['V_ref_free'] if inner else []
+    outlist += ['I_a_free'] if arm else []
     return blocks, inputs, outlist, list(top.outputs)
 
 

@@ -110,14 +110,17 @@ class Simulator:
                 cfg.friction(e.coulomb_friction.T_c * share, e.coulomb_friction.T_s * share,
                              m.state_index(state), m.input_index(inp), e.coulomb_friction.w_s)
         cs = e.current_saturation
-        limit_out = 'V_ref_free' if cs.enabled and cs.at == 'current_loop' else 'V_cmd_free'
+        limit_out = {'current_loop': 'V_ref_free', 'armature': 'I_a_free'}.get(cs.at, 'V_cmd_free') \
+            if cs.enabled else 'V_cmd_free'
         dcg = dc_gain(p.current_loop)
         for k, (out, inp) in enumerate(top.clamp):
-            lim = v_ref_limit(p) if out == 'V_ref_free' else v_cmd_limit(p)
+            lim = v_ref_limit(p) if out == 'V_ref_free' else cs.I_max if out == 'I_a_free' else v_cmd_limit(p)
             kw = {}
             if cs.enabled and out == limit_out and (cs.foldback > 0.0 or cs.soft):
                 # the current limit's own shape (a speed foldback, a soft knee), in command volts
-                kw = dict(fold=cs.foldback / dcg, floor=cs.floor / dcg, soft=cs.soft,
+                # (in amperes for the armature limiter, which compares the current itself)
+                per = 1.0 if out == 'I_a_free' else 1.0 / dcg
+                kw = dict(fold=cs.foldback * per, floor=cs.floor * per, soft=cs.soft,
                           i_omega=m.state_index(top.friction[k if k < len(top.friction) else 0][0]))
             cfg.clamp(lim, m.output_index(out), m.input_index(inp), **kw)
         for state, out in top.sat:

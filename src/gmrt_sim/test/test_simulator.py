@@ -227,6 +227,28 @@ def test_current_limit_inside_the_mcc_card_leaves_cmd_a_free(azimuth):
     np.testing.assert_allclose(r_in.signal('I_a'), r_cmd.signal('I_a'), atol=2.0)
 
 
+def test_armature_limiter_holds_the_current_near_its_threshold(azimuth):
+    """at: armature: the amplifier cuts its voltage back by armature_gain per ampere above I_max, so the
+    current holds at I_max plus a droop that shrinks as the limiter stiffens; cmd A is not clamped."""
+    lim = {'effects.current_saturation.I_max': 45.0, 'effects.current_saturation.at': 'armature'}
+    peaks = {}
+    for g in (5.0, 20.0, 80.0):
+        r = _composite_run(replace(azimuth, {**lim, 'effects.current_saturation.armature_gain': g}))
+        i = np.abs(r.signal('I_a'))
+        held = i > 45.0
+        assert held.any()
+        peaks[g] = float(np.percentile(i[held], 90))
+        assert np.max(np.abs(r.signal('V_cmd'))) > 45.0 / 7.2727 + 0.5     # the command is not clamped
+    assert 45.0 < peaks[80.0] < peaks[20.0] < peaks[5.0]
+    # the droop is the amplifier's excess voltage over the gain: at most E_max / G
+    assert peaks[80.0] < 45.0 + 150.0 / 80.0 + 0.5
+    # continuous where it engages: the same run as the unlimited one up to the first time it acts
+    r0 = _composite_run(replace(azimuth, {'effects.current_saturation.I_max': 500.0}))
+    r1 = _composite_run(replace(azimuth, {**lim, 'effects.current_saturation.armature_gain': 20.0}))
+    first = int(np.argmax(np.abs(r0.signal('I_a')) > 45.0))
+    np.testing.assert_allclose(r1.signal('I_a')[:first], r0.signal('I_a')[:first], atol=1e-9)
+
+
 def test_delay_in_the_tacho_feedback_is_inside_the_loop(azimuth):
     """A 40 ms delay on the demand shifts the response; in the tacho feedback it reshapes it (less damping)."""
     d = {'effects.delay.enabled': True, 'effects.delay.seconds': 0.04}
