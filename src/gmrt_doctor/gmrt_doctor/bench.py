@@ -256,8 +256,27 @@ def summarize_independent(rows: list[dict]) -> dict:
     }
 
 
+def parse_only(text: str, cases: int) -> list[int]:
+    """'3,5,10-12' -> [3, 5, 10, 11, 12]: case numbers of the plan (0 .. cases - 1)."""
+    out = []
+    for part in text.split(','):
+        part = part.strip()
+        lo, _, hi = part.partition('-')
+        try:
+            a, b = int(lo), int(hi) if hi else int(lo)
+        except ValueError:
+            raise ValueError(f"--only {text!r}: {part!r} is not a case number or a range a-b "
+                             f"(e.g. --only 3,5,10-12)") from None
+        if not 0 <= a <= b < cases:
+            raise ValueError(f'--only {text!r}: {part!r} is outside the plan (cases 0 to {cases - 1} of --cases {cases})')
+        out += range(a, b + 1)
+    return sorted(set(out))
+
+
 def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, keep: str | None = None,
-                          progress=None) -> dict:
+                          progress=None, only: list[int] | None = None) -> dict:
+    """The bench of `cases` cases drawn with `seed`; `only`: diagnose those case numbers of the plan alone
+    (the figures are then over those cases)."""
     import gmrt_truth
     plan = gmrt_truth.draw_bench(cases, seed)
     workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
@@ -267,11 +286,14 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
     # the same DIR, cases and seed goes on from there (a long bench on a shared machine is interrupted)
     log = Path(workdir) / 'rows.jsonl' if keep is not None else None
     rows = _resumed(log, plan, seed) if log is not None else []
+    if only is not None:
+        rows = [r for r in rows if r['case'] in set(only)]
     done = {r['case'] for r in rows}
     if rows:
         tick(len(rows), f'{len(rows)} cases resumed from {log}')
     try:
-        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan) if i not in done]
+        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan)
+                if i not in done and (only is None or i in only)]
         for a in args:                  # a case the interruption left half-written is made again
             shutil.rmtree(Path(workdir) / f'case{a[0]:03d}', ignore_errors=True)
 
@@ -466,9 +488,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--jobs', type=int, default=1, help='cases diagnosed in parallel (default 1)')
     ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, DIR/rows.jsonl) in DIR; run again with the same DIR, '
                          '--cases and --seed to go on after an interruption')
+    ap.add_argument('--only', default=None, metavar='LIST',
+                    help='--truth independent: diagnose only these cases of the plan, e.g. 3,5,10-12 (the '
+                         'plan is the same as the whole bench\'s: --cases and --seed draw it)')
     args = ap.parse_args(argv)
     if args.cases < 1:
         ap.error('--cases must be at least 1')
+    only = None
+    if args.only is not None:
+        if args.truth != 'independent':
+            ap.error('--only picks cases of the independent truth\'s plan (--truth independent)')
+        try:
+            only = parse_only(args.only, args.cases)
+        except ValueError as exc:
+            ap.error(str(exc))
     config = args.config or str(Path(os.environ.get('GMRT_ROOT', os.getcwd())) / 'config' / 'azimuth.yaml')
     try:
         load_params(config)
@@ -483,10 +516,10 @@ def main(argv: list[str] | None = None) -> int:
             print('gmrt doctor-bench: --truth independent needs the gmrt_truth package (run make build)',
                   file=sys.stderr)
             return 2
-    with Progress('doctor-bench', total=args.cases) as bar:
+    with Progress('doctor-bench', total=args.cases if only is None else len(only)) as bar:
         tick = (lambda done, note='': bar.update(done, note))
         if args.truth == 'independent':
-            s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick)
+            s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick, only=only)
         else:
             s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
     if args.json:

@@ -361,3 +361,14 @@ def test_namespaced_bag(tmp_path):
     _copy_bag(good, tmp_path / 'two', lambda t: ['/az' + t, '/el' + t])
     with pytest.raises(RecordingError, match=r'topic plant/\w+ is recorded under 2 names \(/az/plant/\w+, /el/plant/\w+\)'):
         read_recording(tmp_path / 'two')
+
+
+def test_bench_only_picks_cases_of_the_plan():
+    from gmrt_doctor.bench import main, parse_only
+    assert parse_only('3,5,10-12, 5', 110) == [3, 5, 10, 11, 12]
+    for bad in ('3,x', '12-10', '110', '-1'):
+        with pytest.raises(ValueError, match='--only'):
+            parse_only(bad, 110)
+    with pytest.raises(SystemExit) as e:
+        main(['--cases', '10', '--only', '3-12'])
+    assert e.value.code == 2
