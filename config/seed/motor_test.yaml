@@ -98,6 +98,10 @@
         enabled: false
         seconds: 0.0     # s, none in the seed
         at: demand       # on the velocity demand
+      torque_saturation:
+        enabled: false
+        I_sat: 60.0      # A, where the torque constant would start to fall (unused while disabled)
+        slope: 0.5       # torque per ampere above I_sat, share of K_t
     design:
       kf: 0.0625         # V/A, A (kf = 0.0625: 16 A per volt of velocity-loop output, section 3.2)
     sim:

@@ -179,6 +179,13 @@ class Delay:
 
 
 @dataclasses.dataclass(frozen=True)
+class TorqueSaturation:
+    enabled: bool = param('', doc='magnetic saturation of the motor: the torque per ampere falls above I_sat')
+    I_sat: float = param('A', 0.1, 1e4, 'armature current above which the torque constant falls')
+    slope: float = param('', 0.0, 1.0, 'torque per ampere above I_sat, as a share of K_t (1: no saturation)')
+
+
+@dataclasses.dataclass(frozen=True)
 class EffectsParams:
     """Effects the ideal linear model leaves out: each switchable and parameterised."""
 
@@ -189,6 +196,7 @@ class EffectsParams:
     speed_saturation: SpeedSaturation
     quantization: Quantization
     delay: Delay
+    torque_saturation: TorqueSaturation
 
 
 @dataclasses.dataclass(frozen=True)

@@ -994,6 +994,65 @@ class Flux(Deviation):
                          ('motor.K_t', 'motor.K_b'), lo=0.25, hi=4.0, units=('N m/A', 'V/(rad/s)'), together=True)
 
 
+class TorqueSaturation(Candidate):
+    """Magnetic saturation of the motor: above I_sat the torque rises by only `slope` K_t per ampere
+    (piecewise linear; a smooth saturation curve is fitted by its knee and its slope over the currents
+    the test reached). The current loop still regulates the current: I_a shows the extra current the
+    velocity loop asks for, not a clamp."""
+
+    def __init__(self):
+        super().__init__('torque_constant', 'saturation', 'motor (torque per ampere at high current)',
+                         'the torque constant falling above I_sat (magnetic saturation): slope K_t per ampere beyond',
+                         'currents well above I_sat (large accelerations)',
+                         (Param('I_sat', 5.0, 150.0, 'log', 'A'), Param('slope', 0.0, 1.0, 'lin', '')))
+
+    def nominal(self, p):
+        ts = p.effects.torque_saturation
+        return {'I_sat': ts.I_sat, 'slope': ts.slope if ts.enabled else 1.0}
+
+    def grid(self, p):
+        return [{'I_sat': i, 'slope': s} for i in (25.0, 35.0, 45.0, 60.0) for s in (0.1, 0.4, 0.7)]
+
+    def _keys(self, v):
+        return {'effects.torque_saturation.enabled': True, 'effects.torque_saturation.I_sat': float(v['I_sat']),
+                'effects.torque_saturation.slope': float(v['slope'])}
+
+    def apply(self, p, v):
+        return replace(p, self._keys(v))
+
+    def changes(self, pc, pf, v):
+        return self._keys(v)
+
+    def report(self, p, v):
+        return {'I_sat': float(v['I_sat']), 'slope': float(v['slope'])}
+
+    def units(self):
+        return {'I_sat': 'A', 'slope': 'share of K_t above I_sat', 'K_t': 'N m/A (I^2-weighted over the test)'}
+
+    def primary(self, p, v):
+        return ['I_sat']
+
+    def report_run(self, p, v, pred):
+        """The torque constant a constant-K_t model would see over the fitted run: K_t(I) I^2-weighted."""
+        a = pred.aux if pred is not None else {}
+        if 'I_a' not in a:
+            return {}
+        i = np.abs(a['I_a'])
+        w = i * i
+        if not np.sum(w) > 0:
+            return {}
+        f = np.where(i > v['I_sat'], (v['I_sat'] + v['slope'] * (i - v['I_sat'])) / np.maximum(i, 1e-12), 1.0)
+        return {'K_t': float(p.motor.K_t * np.sum(f * w) / np.sum(w))}
+
+    def magnitude(self, p, v):
+        return float(1.0 - v['slope'])
+
+    def material(self, p, v):
+        if v['slope'] > 0.9:
+            return 'the torque constant falls by under 10 % per ampere above I_sat'
+        return None
+
+
 # ================================================================ sensors
 class _SensorScale(Candidate):
     signal = ''
@@ -1159,7 +1218,7 @@ def library() -> list[Candidate]:
             CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), ArmatureLimit(), AmplifierVoltage(), Quantization(),
             DemandDelay(), TachoDelay(), CommandDelay(),
             LoadInertia(), MotorInertia(), StructureStiffness(), GearboxStiffness(),
-            MotorResistance(), TorqueConstant(), Flux(),
+            MotorResistance(), TorqueConstant(), Flux(), TorqueSaturation(),
             TachoChannel(), TachoLoop(), TachoOffsetChannel(), TachoOffsetLoop(), CurrentChannel(), CurrentSenseLoop()]
 
 

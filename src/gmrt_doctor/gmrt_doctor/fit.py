@@ -454,7 +454,9 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
         dz = 1e-3 if z[i] + 1e-3 <= 1.0 else -1e-3
         w = {**v, q.name: q.from_z(z[i] + dz)}
         r2 = cand.report(p, w)
-        G[:, i] = [(r2[nm] - res.params[nm]) / dz for nm in names]
+        if any(nm not in r2 for nm in names):      # read off the run: the fitted run's signals, held
+            r2 = {**cand.report_run(p, w, res.pred), **r2}
+        G[:, i] = [(r2.get(nm, res.params[nm]) - res.params[nm]) / dz for nm in names]
     # an undetermined internal parameter must not contaminate a determined physical one
     # (0 x inf): give it a huge finite variance instead
     cov_z = np.where(np.isfinite(cov_z), cov_z, 0.0) + np.diag(np.where(np.isfinite(np.diag(cov_z)), 0.0, 1e200))

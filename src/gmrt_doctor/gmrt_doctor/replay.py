@@ -76,8 +76,10 @@ def _model_key(p: AxisParams):
     cs = e.current_saturation
     inner = cs.enabled and cs.at == 'current_loop'
     armature = cs.armature_gain if cs.enabled and cs.at == 'armature' else None   # in the mode matrices
+    ts = e.torque_saturation
+    kt_slope = ts.slope if ts.enabled and ts.slope < 1.0 else None          # in the mode matrices
     loop_delay = e.delay.at if e.delay.enabled and e.delay.seconds > 0 and e.delay.at != 'demand' else None
-    return tuple(groups) + (inner, armature, loop_delay)
+    return tuple(groups) + (inner, armature, kt_slope, loop_delay)
 
 
 #: parameters whose every entry in the continuous mode matrices is affine in the
@@ -140,7 +142,7 @@ class _Family:
 
     def model(self, p: AxisParams) -> AnalogModel | None:
         """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
-        if p.sim != self.p0.sim or _model_key(p)[-3:] != _model_key(self.p0)[-3:]:
+        if p.sim != self.p0.sim or _model_key(p)[-4:] != _model_key(self.p0)[-4:]:
             return None
         if (p.current_loop.amp_lag > 0.0) != (self.p0.current_loop.amp_lag > 0.0):
             return None                       # the amplifier lag adds a state
@@ -177,7 +179,7 @@ class _Family:
 
 def _structure(p: AxisParams):
     """Models of one structure share a family (same states, inputs and modes)."""
-    return _model_key(p)[-3:] + (p.current_loop.amp_lag > 0.0, p.sim)
+    return _model_key(p)[-4:] + (p.current_loop.amp_lag > 0.0, p.sim)
 
 
 class SimCache:

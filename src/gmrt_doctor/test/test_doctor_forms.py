@@ -90,6 +90,22 @@ def test_armature_current_limiter_is_named_in_its_own_form(azimuth):
     assert i.max() == pytest.approx(it.max(), rel=0.01)
 
 
+def test_torque_constant_saturation_is_not_a_current_limit(azimuth):
+    """The torque per ampere falling above I_sat: the loop asks more current, I_a shows no clamp; named
+    torque_constant in its saturation form, not a soft current limit."""
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.truth import synthesize
+    truth = replace(azimuth, {'effects.torque_saturation.enabled': True, 'effects.torque_saturation.I_sat': 35.0,
+                              'effects.torque_saturation.slope': 0.35})
+    rec = synthesize(truth, 'composite', np.random.default_rng(8))
+    d = diagnose(rec, azimuth, candidates=_lib('torque_constant', 'current_saturation/soft'), jobs=2, max_effects=1)
+    assert d.verdict == 'torque_constant'
+    e = d.effects[0]
+    assert e.hypothesis.form == 'saturation'
+    assert e.params['I_sat'] == pytest.approx(35.0, rel=0.05)
+    assert e.params['slope'] == pytest.approx(0.35, abs=0.05)
+
+
 def test_two_effects_found_with_a_joint_refit(azimuth):
     from gmrt_doctor.diagnose import diagnose
     from gmrt_doctor.truth import synthesize

@@ -10,6 +10,9 @@ assembly is linear in each *mode* of its piecewise-linear elements:
             amplifier's own limiter on the armature current, ``at: armature``:
             above I_max the amplifier's voltage is cut back by
             ``armature_gain`` (V/A) per ampere of excess current)
+  and a channel on the armature current when the motor's torque constant
+            saturates (``effects.torque_saturation``: above I_sat the torque
+            rises by ``slope`` K_t per ampere)
 * saturated the amplifier output E_a sits on +-E_max, v5 held (one per motor)
 * gap       the pinion is inside the backlash dead band (one per mesh)
 
@@ -98,6 +101,11 @@ def _armature_limit(p: AxisParams) -> bool:
     return bool(cs.enabled and cs.at == 'armature')
 
 
+def _torque_saturation(p: AxisParams) -> bool:
+    ts = p.effects.torque_saturation
+    return bool(ts.enabled and ts.slope < 1.0)
+
+
 def _loop_delay(p: AxisParams) -> str | None:
     """'tacho' or 'current_command' when a transport delay acts inside the loop, else None."""
     d = p.effects.delay
@@ -108,21 +116,22 @@ def topology(p: AxisParams) -> Topology:
     if p.sim.motors == 'pair':
         if p.sim.load != 'antenna':
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
-        if _inner_limit(p) or _armature_limit(p) or _loop_delay(p):
+        if _inner_limit(p) or _armature_limit(p) or _torque_saturation(p) or _loop_delay(p):
             raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
                              "the demand only (effects.current_saturation.at: command, effects.delay.at: demand)")
         return PAIR
-    inner, arm, dl = _inner_limit(p), _armature_limit(p), _loop_delay(p)
-    if not inner and not arm and not dl:
+    inner, arm, kt, dl = _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
+    if not inner and not arm and not kt and not dl:
         return EQUIVALENT
     inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('I_a_hold',) if arm else ()) + \
-        (('V_fb',) if dl else ())
-    outputs = OUTPUTS + (('V_ref_free',) if inner else ()) + (('I_a_free',) if arm else ())
+        (('I_kt_hold',) if kt else ()) + (('V_fb',) if dl else ())
+    outputs = OUTPUTS + (('V_ref_free',) if inner else ()) + (('I_a_free',) if arm else ()) + \
+        (('I_kt_free',) if kt else ())
     clamp = EQUIVALENT.clamp + ((('V_ref_free', 'V_ref_hold'),) if inner else ()) + \
-        ((('I_a_free', 'I_a_hold'),) if arm else ())
+        ((('I_a_free', 'I_a_hold'),) if arm else ()) + ((('I_kt_free', 'I_kt_hold'),) if kt else ())
     fb = None if not dl else (('V_tacho', 'V_fb') if dl == 'tacho' else ('V_cmd', 'V_fb'))
     name = 'equivalent' + ('+inner_limit' if inner else '') + ('+armature_limit' if arm else '') + \
-        (f'+{dl}_delay' if dl else '')
+        ('+torque_saturation' if kt else '') + (f'+{dl}_delay' if dl else '')
     return Topology(name, inputs, outputs, clamp=clamp, sat=EQUIVALENT.sat, backlash=EQUIVALENT.backlash,
                     friction=EQUIVALENT.friction, feedback=fb)
 
@@ -143,7 +152,7 @@ def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.Sta
 
 
 def _equivalent(p, clamped, saturated, gap, open_tacho):
-    inner, arm, dl = _inner_limit(p), _armature_limit(p), _loop_delay(p)
+    inner, arm, kt, dl = _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
     if p.sim.load == 'antenna':
         mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
         theta = 'theta_c'
@@ -164,7 +173,21 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
     elif dl == 'tacho':
         card = _relabel(card, inputs=['V_d', 'V_fb', 'V_cmd_hold'])
     mcc = mcc_block(p.current_loop, saturated=saturated[0])
-    blocks = [mech, armature_block(p.motor), card, _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')]
+    arm_blk = armature_block(p.motor)
+    if kt:
+        # magnetic saturation: above I_sat the torque rises by slope K_t per ampere,
+        # tau = K_t (slope I_a + (1 - slope) I_hold), I_hold = +-I_sat (continuous at I_sat)
+        arm_blk = _relabel(arm_blk, outputs=['I_a', 'tau_lin'])
+        ts, Kt = p.effects.torque_saturation, p.motor.K_t
+        kc = int(inner) + int(arm) + 1                       # its clamp channel
+        D = np.array([[ts.slope, 0.0, (1.0 - ts.slope) * Kt], [0.0, 1.0, 0.0]]) if clamped[kc] else \
+            np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        # inputs: tau_lin (= K_t I_a), I_a, I_kt_hold
+        blocks_kt = ct.ss([], [], [], D, inputs=['tau_lin', 'I_a', 'I_kt_hold'], outputs=['tau_m', 'I_kt_free'],
+                          name='torque_saturation')
+    blocks = [mech, arm_blk, card, _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')]
+    if kt:
+        blocks.append(blocks_kt)
     ref = 'V_fb' if dl == 'current_command' else 'V_cmd'        # what reaches the MCC card
     if inner:
         # the limit acts inside the MCC card, on its current reference: the card's output
@@ -185,6 +208,7 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
     outlist = ['omega_m', theta, 'I_a', 'V_cmd', 'V_cmd_free', 'E_a', 'dv5_free', 'V_tacho', 'delta_mesh']
     outlist += ['V_ref_free'] if inner else []
     outlist += ['I_a_free'] if arm else []
+    outlist += ['I_kt_free'] if kt else []
     return blocks, inputs, outlist, list(top.outputs)
 
 

@@ -249,6 +249,19 @@ def test_armature_limiter_holds_the_current_near_its_threshold(azimuth):
     np.testing.assert_allclose(r1.signal('I_a')[:first], r0.signal('I_a')[:first], atol=1e-9)
 
 
+def test_torque_saturation_bends_the_torque_above_i_sat(azimuth):
+    """effects.torque_saturation: above I_sat the torque rises by slope K_t per ampere, so the loop asks
+    more current for the same acceleration; below I_sat nothing changes."""
+    r0 = _composite_run(azimuth)
+    r1 = _composite_run(replace(azimuth, {'effects.torque_saturation.enabled': True,
+                                          'effects.torque_saturation.I_sat': 30.0,
+                                          'effects.torque_saturation.slope': 0.4}))
+    i0, i1 = np.abs(r0.signal('I_a')), np.abs(r1.signal('I_a'))
+    first = int(np.argmax(i0 > 30.0))
+    np.testing.assert_allclose(r1.signal('I_a')[:first], r0.signal('I_a')[:first], atol=1e-9)
+    assert np.max(i1) > np.max(i0) + 1.0 or np.percentile(i1, 95) > np.percentile(i0, 95) + 1.0
+
+
 def test_delay_in_the_tacho_feedback_is_inside_the_loop(azimuth):
     """A 40 ms delay on the demand shifts the response; in the tacho feedback it reshapes it (less damping)."""
     d = {'effects.delay.enabled': True, 'effects.delay.seconds': 0.04}

@@ -75,6 +75,9 @@ class DriveCore:
         if e.current_saturation.enabled and (e.current_saturation.foldback > 0.0 or e.current_saturation.soft):
             raise ValueError("effects.current_saturation: the graph's drive has a hard, constant current limit "
                              "(foldback: 0, soft: false); the batch simulator and the doctor model the other shapes")
+        if e.torque_saturation.enabled and e.torque_saturation.slope < 1.0:
+            raise ValueError("effects.torque_saturation.enabled: the graph's drive has a constant torque constant; "
+                             "the batch simulator and the doctor model its saturation (set enabled: false)")
         if e.delay.enabled and e.delay.at != 'demand':
             raise ValueError(f"effects.delay.at = {e.delay.at!r}: the graph's drive delays the velocity demand only "
                              "(at: demand); the batch simulator and the doctor model the other places")
