@@ -637,41 +637,47 @@ class SoftLimit(InnerLimit):
 class ArmatureLimit(_CurrentLimit):
     """The SCR amplifier's own fast limiter on the armature current: above I_max its output voltage is cut
     back by G (V/A) per ampere of excess, so the current settles a little above I_max (I_max + its droop);
-    neither cmd A nor the MCC card's reference shows it, and the PI winds up behind it."""
+    neither cmd A nor the MCC card's reference shows it, and the PI winds up behind it.
+
+    Fitted as I_max and the droop E_max / G (A: the excess current at the full amplifier voltage): the
+    current a recording shows is about I_max + droop (1 - E/E_max), a straight valley in these two where
+    (I_max, G) makes a curved one."""
 
     def __init__(self):
         super().__init__('current_saturation', 'armature', 'SCR amplifier (armature current)',
                          "the amplifier's own limiter on the armature current: E_a cut back by G per ampere "
                          'above I_max (the current holds near I_max + its droop; cmd A does not show it)',
                          'currents near the limit (large velocity steps or fast reversals)',
-                         (Param('I_max', 5.0, 150.0, 'log', 'A'), Param('armature_gain', 1.0, 500.0, 'log', 'V/A')))
+                         (Param('I_max', 5.0, 150.0, 'log', 'A'), Param('droop', 0.2, 60.0, 'lin', 'A')))
 
     def nominal(self, p):
         cs = p.effects.current_saturation
-        return {**super().nominal(p), 'armature_gain': cs.armature_gain if cs.armature_gain > 0 else 20.0}
+        g = cs.armature_gain if cs.armature_gain > 0 else 20.0
+        return {**super().nominal(p), 'droop': p.current_loop.E_max / g}
 
     def grid(self, p):
-        return [{'I_max': i, 'armature_gain': g} for i in (30.0, 40.0, 50.0, 60.0, 70.0) for g in (6.0, 12.0, 25.0, 50.0)]
+        return [{'I_max': i, 'droop': d} for i in (30.0, 40.0, 50.0, 60.0, 70.0) for d in (2.0, 6.0, 15.0)]
 
-    def _keys(self, v):
+    def _keys(self, p, v):
         return {'effects.current_saturation.enabled': True, 'effects.current_saturation.at': 'armature',
                 'effects.current_saturation.I_max': float(v['I_max']),
-                'effects.current_saturation.armature_gain': float(v['armature_gain']),
+                'effects.current_saturation.armature_gain': float(p.current_loop.E_max / v['droop']),
                 'effects.current_saturation.foldback': 0.0, 'effects.current_saturation.floor': 0.0,
                 'effects.current_saturation.soft': False}
 
     def apply(self, p, v):
-        return replace(p, _keep_command_clamp(p, self._keys(v)))
+        return replace(p, _keep_command_clamp(p, self._keys(p, v)))
 
     def changes(self, pc, pf, v):
-        return _keep_command_clamp(pc, self._keys(v))
+        return _keep_command_clamp(pc, self._keys(pc, v))
 
     def report(self, p, v):
-        return {'I_max': float(v['I_max']), 'I_threshold': float(v['I_max']),
-                'armature_gain': float(v['armature_gain'])}
+        return {'I_max': float(v['I_max'] + v['droop']), 'I_threshold': float(v['I_max']),
+                'armature_gain': float(p.current_loop.E_max / v['droop']), 'droop': float(v['droop'])}
 
     def units(self):
-        return {'I_max': 'A (where it held the current)', 'I_threshold': 'A', 'armature_gain': 'V/A'}
+        return {'I_max': 'A (where it held the current)', 'I_threshold': 'A', 'armature_gain': 'V/A',
+                'droop': 'A (excess at the full amplifier voltage)'}
 
     def primary(self, p, v):
         return ['I_threshold']

@@ -75,11 +75,13 @@ def _model_key(p: AxisParams):
     e = p.effects
     cs = e.current_saturation
     inner = cs.enabled and cs.at == 'current_loop'
-    armature = cs.armature_gain if cs.enabled and cs.at == 'armature' else None   # in the mode matrices
+    armature = bool(cs.enabled and cs.at == 'armature')
     ts = e.torque_saturation
-    kt_slope = ts.slope if ts.enabled and ts.slope < 1.0 else None          # in the mode matrices
+    kt = bool(ts.enabled and ts.slope < 1.0)
+    # the values of the effects that enter the mode matrices (affine: see _EFFECT_AFFINE)
+    groups.append((cs.armature_gain if armature else None, ts.slope if kt else None))
     loop_delay = e.delay.at if e.delay.enabled and e.delay.seconds > 0 and e.delay.at != 'demand' else None
-    return tuple(groups) + (inner, armature, kt_slope, loop_delay)
+    return tuple(groups) + (inner, armature, kt, loop_delay)
 
 
 #: parameters whose every entry in the continuous mode matrices is affine in the
@@ -90,6 +92,18 @@ AFFINE = {'motor.R_m': 'lin', 'motor.K_t': 'lin', 'mechanics.J_uc': 'inv', 'mech
           'mechanics.K_mg': 'lin', 'motor.k_tacho': 'lin', 'current_loop.R_shunt': 'lin',
           'current_loop.amp_lag': 'inv'}
 _GROUPS = ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim')
+#: effect values in the mode matrices, affine too (the armature limiter's gain, the torque saturation's
+#: slope), and the pairs whose product enters them (a model moving both is built in full)
+_EFFECT_AFFINE = ('effects.current_saturation.armature_gain', 'effects.torque_saturation.slope')
+AFFINE.update({k: 'lin' for k in _EFFECT_AFFINE})
+_CROSS = ({'motor.K_t', 'effects.torque_saturation.slope'},)
+
+
+def _get(p: AxisParams, key: str) -> float:
+    obj = p
+    for leaf in key.split('.'):
+        obj = getattr(obj, leaf)
+    return float(obj)
 
 
 def _tf(kind: str, v: float) -> float:
@@ -109,15 +123,14 @@ class _Family:
         self.dirs: dict = {}
 
     def _value(self, p: AxisParams, key: str) -> float:
-        grp, leaf = key.split('.')
-        return float(getattr(getattr(p, grp), leaf))
+        return _get(p, key)
 
     def direction(self, key: str):
         if key in self.dirs:
             return self.dirs[key]
         kind = AFFINE[key]
         v0 = self._value(self.p0, key)
-        pts = (v0 * 1.05, v0 * 1.12)
+        pts = (v0 * 1.05, v0 * 1.12) if v0 != 0.0 else (0.05, 0.12)
         try:
             m1 = AnalogModel.build(replace(self.p0, {key: pts[0]}), self.h)
             m2 = AnalogModel.build(replace(self.p0, {key: pts[1]}), self.h)
@@ -160,6 +173,13 @@ class _Family:
                     if key not in AFFINE:
                         return None
                     changes[key] = (va, vb)
+        _, arm, kt, _ = _model_key(self.p0)[-4:]
+        for key, on in zip(_EFFECT_AFFINE, (arm, kt)):
+            va, vb = _get(self.p0, key), _get(p, key)
+            if on and va != vb:
+                changes[key] = (va, vb)
+        if any(pair <= set(changes) for pair in _CROSS):
+            return None
         M = [getattr(self.m0, name).copy() for name in 'ABCD']
         for key, (va, vb) in changes.items():
             d = self.direction(key)

@@ -73,16 +73,18 @@ def test_armature_current_limiter_is_named_in_its_own_form(azimuth):
     acting after the MCC card, neither cmd A nor the card's reference shows it; not a resistance change."""
     from gmrt_doctor.diagnose import diagnose
     from gmrt_doctor.truth import synthesize
-    truth = replace(azimuth, {'effects.current_saturation.I_max': 48.0, 'effects.current_saturation.at': 'armature',
-                              'effects.current_saturation.armature_gain': 15.0})
+    from gmrt_doctor.effects import ArmatureLimit
+    # a limiter in the amplifier, the configured cmd A clamp (80 A) still there
+    truth = ArmatureLimit().apply(azimuth, {'I_max': 48.0, 'droop': 10.0})      # 15 V/A
+    assert truth.velocity_loop.V_cmd_max == pytest.approx(80.0 / 7.2727, rel=1e-3)
     rec = synthesize(truth, 'composite', np.random.default_rng(5))
     d = diagnose(rec, azimuth, candidates=_lib('current_saturation', 'motor_resistance'), jobs=2, max_effects=1)
     assert d.verdict == 'current_saturation'
     e = d.effects[0]
     assert e.hypothesis.form == 'armature'
-    # threshold and stiffness trade against each other (found 49.5 A, within 2 sd); the current the limiter
-    # held is what the recording pins: the truth's own run held it at the same level
-    assert e.params['I_threshold'] == pytest.approx(48.0, rel=0.05)
+    # threshold and stiffness trade against each other along the current the limiter held (found 48.8 A,
+    # 19 V/A); the held current is what the recording pins, at the level the truth's own run held it
+    assert e.params['I_threshold'] == pytest.approx(48.0, rel=0.04)
     i = np.abs(d.final.pred.aux['I_a'])
     from gmrt_doctor.replay import Replayer
     it = np.abs(Replayer(rec, truth).run(truth).aux['I_a'])
