@@ -1,10 +1,11 @@
 """A deliberately broken copy of examples/outside_controller/g2_controller.py, for `gmrt conform`'s tests.
 
-    python broken_controller.py --fault FAULTS [--name mine]
+    python broken_controller.py --fault FAULTS [--name mine] [--at S]
 
 FAULTS, comma-separated:
   offgrid     every 7th tick it also publishes a demand stamped 7 ms after the tick
   nan         every 11th tick its answer is NaN
+  nan-after   every answer from --at S (default 5) of sim time on is NaN (it answers every tick: never silent)
   early       every 13th tick it also publishes a demand for the next tick, before its encoder sample exists
   late-start  it sleeps 60 s before it starts
   die         it exits (os._exit(1)) at 5 s of sim time
@@ -31,6 +32,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--fault', required=True)
     ap.add_argument('--name', default='mine')
+    ap.add_argument('--at', type=float, default=5.0, help='nan-after: from this sim time (s) on')
     args, ros_args = ap.parse_known_args()
     faults = set(args.fault.split(','))
     if 'late-start' in faults:
@@ -49,6 +51,8 @@ def main() -> int:
                 if 'die' in faults and t >= 5_000_000_000:
                     os._exit(1)
                 if 'nan' in faults and k % 11 == 5:
+                    d.demand = math.nan
+                if 'nan-after' in faults and t >= round(args.at * 1e9):
                     d.demand = math.nan
                 real(d)
                 if 'early' in faults and k % 13 == 4:

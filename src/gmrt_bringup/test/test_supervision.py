@@ -305,3 +305,57 @@ def test_safe_stop_reset_resumes_bumplessly(tmp_path, ros_domain):
     ps = read_bag(tmp_path / 'bag')['plant/state']
     t_back = ad['t'][k_back]
     assert np.degrees(ps['theta_c'][-1]) > np.degrees(ps['theta_c'][ps['t'] >= t_back][0]) + 0.1   # it moves on
+
+
+def test_all_nan_controller_is_lost_like_a_silent_one(tmp_path, ros_domain):
+    """Issue 11: an outside controller that answers every tick but NaN from 5 s on (so never silent) is lost
+    once it has given no valid demand for input_timeout (1 s) of sim time: in lockstep the safe stop is
+    entered at exactly 6.0 s, ramps to 0 V and latches; `gmrt up` prints the safety event and exits 3; the
+    drive's status and the bag record it. Deterministic: the in-process runner, fed the recorded demands
+    but not the recorded safe stop, enters it at the same tick; and the bag re-simulates bit-identically."""
+    from gmrt_bringup.bag_inputs import bag_scenario
+    from gmrt_bringup.bag import bag_custom_data
+    from gmrt_bringup.replay import recorded_inputs
+    from gmrt_sim.graph_runner import GraphRunner, graph_rates
+    from gmrt_velocity_loop.bandwidth import effective
+    sc = scenario(tmp_path, 'position_step.yaml', name='nan_after', controller='mine', duration=9.0,
+                  graph={'input_timeout': 1.0, 'controllers': ['position_loop', 'lqg', 'mine']})
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(ros_domain)}
+    ctl = subprocess.Popen([sys.executable, str(Path(__file__).with_name('broken_controller.py')), '--fault',
+                            'nan-after', '--at', '5.0'], env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.STDOUT)
+    try:
+        res = gmrt('up', sc, '--fast', '--domain', ros_domain, '--record', tmp_path / 'bag', timeout=400)
+    finally:
+        ctl.send_signal(signal.SIGINT)
+        ctl.wait(timeout=60)
+    assert res.returncode == 3, res.stderr
+    assert re.search(r'6\.000 s\s+drive\s+SAFETY safe_stop: mine/demand: no valid demand for 1\.1 s of sim time',
+                     res.stderr), res.stderr
+    assert 'exit 3' in res.stderr.splitlines()[-1], res.stderr
+    bag = read_bag(tmp_path / 'bag')
+    ad = bag['drive/applied_demand']
+    who = list(ad['controller'])
+    k = who.index('safe_stop')
+    assert round(ad['t'][k] * 1e9) == 6_000_000_000
+    assert set(who[:k]) == {'mine'} and set(who[k:]) == {'safe_stop'}          # latched
+    level = np.asarray(ad['demand'][k:], float)
+    assert np.all(np.diff(np.abs(level)) <= 1e-12) and level[-1] == 0.0
+    t_ns = np.round(np.asarray(ad['t']) * 1e9).astype(np.int64)
+    nan_ticks = (t_ns >= 5_000_000_000) & (t_ns < 6_000_000_000) & (t_ns % 100_000_000 == 0)
+    assert nan_ticks.sum() == 10 and np.asarray(ad['fault'])[nan_ticks].all()     # rejected, last good held
+    assert len(set(np.asarray(ad['demand'])[(t_ns >= 4_900_000_000) & (t_ns < 6_000_000_000)])) == 1
+    assert np.asarray(bag['drive/status']['safe_stop'])[-1]
+    ev = bag['events']
+    assert [(n, kd, sv) for n, kd, sv in zip(ev['node'], ev['kind'], ev['severity'])
+            if kd == 'safe_stop'] == [('drive', 'safe_stop', 'safety')]
+    # the runner decides the same from the recorded demands alone (sim time, not the wall clock)
+    scr, _ = bag_scenario(tmp_path / 'bag', bag_custom_data(tmp_path / 'bag'))
+    inputs = recorded_inputs(bag, graph_rates(effective(scr.params), scr))
+    assert inputs['safe_stops'] == {6_000_000_000: 'stop'}
+    inputs['safe_stops'] = {}
+    sim = GraphRunner(scr.with_(controller='mine'), inputs=inputs).run()
+    sim_who = list(sim['drive/applied_demand']['controller'])
+    assert round(sim['drive/applied_demand']['t'][sim_who.index('safe_stop')] * 1e9) == 6_000_000_000
+    _, _, rows, _ = replay(tmp_path / 'bag')
+    assert rows and all(r['identical'] for r in rows), [r for r in rows if not r['identical']]

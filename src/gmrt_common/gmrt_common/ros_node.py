@@ -126,7 +126,7 @@ class GraphNode(Node):
             raise ConfigError(f"parameter 'mode' must be lockstep or realtime, got {self.mode!r}")
         self.input_timeout = self.node_param(
             'input_timeout', 5.0, 'an input silent this long (wall s in lockstep, sim s in real time) counts as '
-            'gone', unit='s', lo=0.01, hi=3600.0)
+            'gone; so does a controller without a valid demand this long (sim s; drive)', unit='s', lo=0.01, hi=3600.0)
         self.startup_timeout = self.node_param(
             'startup_timeout', 60.0, 'wall seconds to wait for the first message of an expected input',
             unit='s', lo=0.1, hi=86400.0)

@@ -171,7 +171,8 @@ class GraphRunner:
         plant.core.x[:] = init['plant']
         schedule = self.inputs.get('switches', sc.switches)
         drive = DriveLogic(p, r, periods, sc.controller, g.tacho_mode, init['drive'], init['command'],
-                           schedule=schedule, test_expected=sc.has('command_source'))
+                           schedule=schedule, test_expected=sc.has('command_source'),
+                           input_timeout=g.input_timeout)
         hosts = {c: ControllerHost(c, make_controller(c, p), p.position_loop.dac_range) for c in names}
         ref_src = from_spec(sc.reference)
         test_src = from_spec(sc.test_input)

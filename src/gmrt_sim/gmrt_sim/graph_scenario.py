@@ -27,7 +27,7 @@ how it was made. Every key::
       clock_rate: 100.0            # Hz, /clock
       tacho_mode: linear           # hold | linear: the tacho over an exchange interval
       current_limit: 80.0          # A, the plant's hardware current limit
-      input_timeout: 5.0           # s: an input silent this long (wall clock in lockstep, sim time in real time) -> safe stop
+      input_timeout: 5.0           # s: an input silent this long (wall clock in lockstep, sim time in real time), or no valid demand of the controller this long (sim time) -> safe stop
       pace: 1.0                    # lockstep: at most this many sim s per wall s (1: real time, as Gazebo; 0: as fast as it goes)
       nodes: [plant, drive, position_loop, lqg, command_source, wind]
       controllers: [position_loop, lqg]   # demand topics the drive listens to (<name>/demand); add the

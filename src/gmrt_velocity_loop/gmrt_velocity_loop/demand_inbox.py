@@ -12,7 +12,9 @@ for the answer it needs (lockstep; a controller that never gives one is
 silent and meets the safe stop). A demand with a valid stamp but a bad value
 (NaN, Inf, beyond the DAC range) is the controller's answer for its tick: it
 is counted once and the drive holds the last good demand at that tick
-(rather than waiting for another answer). ROS-free; the drive node feeds it.
+(rather than waiting for another answer); no valid demand for more than
+`input_timeout` of sim time and the controller is lost (the drive's safe stop,
+:class:`gmrt_velocity_loop.drive_core.DriveLogic`). ROS-free; the drive node feeds it.
 """
 from __future__ import annotations
 

@@ -211,6 +211,14 @@ class DriveLogic:
     controller drives the loop. Per exchange interval: validate the tacho and
     step the core with the test-input chunk of the tick.
 
+    A lost controller: when the active controller has given no valid demand
+    for more than `input_timeout` seconds of sim time (it answers, but every
+    answer is rejected: NaN from some instant on), it is treated like a silent
+    one - the safe stop is entered (ramp, latch, a safety event). The clock
+    counts from its last valid demand, from the tick it took over (a swap) or
+    from its first tick after a reset; it is sim time, so the tick at which it
+    happens is the same in every run (and in the in-process runner).
+
     `periods`: {controller name: tick period (ns)} of the controllers whose demand
     topics the drive listens to; ``none`` (the DAC held at 0 V, the seed's
     velocity-loop tests) is always allowed.
@@ -219,9 +227,16 @@ class DriveLogic:
     def __init__(self, p: AxisParams, rates, periods: dict[str, int], controller: str = 'position_loop',
                  tacho_mode: str = 'hold', initial_state=None, initial_command: float = 0.0,
                  safe_stop_rate: float = 2.0, schedule: tuple[tuple[float, str], ...] = (),
-                 test_expected: bool = True):
+                 test_expected: bool = True, input_timeout: float = 5.0):
         from gmrt_common.graph import CONTROLLER_NONE, InputGuard, swap_grid
         self.rates = rates
+        if not (math.isfinite(input_timeout) and input_timeout > 0):
+            raise ValueError(f'input_timeout must be a positive number of seconds, got {input_timeout!r}')
+        #: ns of sim time without a valid demand of the active controller after which it is lost
+        self.input_timeout_ns = int(round(input_timeout * 1e9))
+        #: sim time (ns) of the active controller's last valid demand, or since when it is judged (None: from
+        #: its next tick on)
+        self.valid_at: int | None = None
         self.core = DriveCore(p, rates.n_sub, tacho_mode, initial_state, safe_stop_rate)
         self.none = CONTROLLER_NONE
         self.periods = dict(periods)
@@ -269,10 +284,13 @@ class DriveLogic:
     def controller_for_tick(self, t_ns: int) -> str:
         """The controller that drives from tick t_ns on (applies a pending or due scheduled swap)."""
         if t_ns % self.swap_grid == 0:
+            before = self.active
             while self.schedule and self.schedule[0][0] <= t_ns:
                 self.active = self.schedule.pop(0)[1]
             if self.pending is not None:
                 self.active, self.pending = self.pending, None
+            if self.active != before:
+                self.valid_at = t_ns          # the new controller's clock starts at the swap
         return self.active
 
     def needs_demand(self, t_ns: int) -> bool:
@@ -305,18 +323,23 @@ class DriveLogic:
         """The operator's reset (drive parameter reset_safe_stop): the active controller drives again
         from the next tick, bumplessly (it tracked the ramp). True if a safe stop was active."""
         if self.core.reset_safe_stop():
+            self.valid_at = None              # the clock starts again at the next tick
             self.events.append(('safe_stop_reset', 'info', '', 'safe stop reset by the operator: '
                                 f'{self.active} drives from the next tick'))
             return True
         return False
 
     def begin_tick(self, t_ns: int, demand: float | None, silent: bool = False,
-                   counted: bool = False) -> tuple[float, str, bool]:
+                   counted: bool = False, held: bool = False) -> tuple[float, str, bool]:
         """Apply the demand for base tick t_ns (after :meth:`controller_for_tick`).
 
         `demand`: the active controller's demand stamped t_ns if it ticks now (None: missing);
         `silent`: the input went silent past its timeout - the safe stop is entered (latched);
-        `counted`: a bad `demand` was already counted as rejected (the node validates on arrival).
+        `counted`: a bad `demand` was already counted as rejected (the node validates on arrival);
+        `held`: real time: the answer is not in yet, the applied demand is held (not judged: it is applied
+        when it comes, :meth:`apply_late`).
+        A controller without a valid demand for more than `input_timeout` s of sim time is lost: the safe
+        stop is entered at this tick.
         Returns (applied demand V, controller it came from, fault flag).
         """
         self.applied_fault = False
@@ -330,22 +353,45 @@ class DriveLogic:
         if self.active == self.none:
             self.applied = 0.0
         elif self.needs_demand(t_ns):
+            if self.valid_at is None:
+                self.valid_at = t_ns
             guard = self.demand_guards[self.active]
-            ok = demand is not None and (guard.accepts(demand) if counted else guard.check(demand))
+            ok = not held and demand is not None and (guard.accepts(demand) if counted else guard.check(demand))
             if ok:
                 self.applied = float(demand)
-            else:
+                self.valid_at = t_ns
+            elif not held:
                 self.applied_fault = True     # hold the last good demand
                 if demand is None:
                     guard.reject(f'{self.active}/demand: missing for tick {t_ns / 1e9:.3f} s')
+            if t_ns - self.valid_at > self.input_timeout_ns and self._lost(t_ns, guard):
+                self.applied = self.core.stop_level
+                self.applied_by = 'safe_stop'
+                return self.applied, self.applied_by, self.applied_fault
         self.applied_by = self.active
         return self.applied, self.applied_by, self.applied_fault
 
-    def apply_late(self, demand: float) -> None:
-        """Real time: the active controller's demand (validated on arrival) came after its tick began;
-        apply it from now on."""
+    def _lost(self, t_ns: int, guard) -> bool:
+        """The active controller gave no valid demand for more than input_timeout: the safe stop."""
+        topic = f'{self.active}/demand'
+        last = guard.last_reason
+        why = f'; the last rejection: {last}' if last else ''
+        return self.enter_safe_stop(
+            f'{topic}: no valid demand for {(t_ns - self.valid_at) / 1e9:g} s of sim time (input_timeout '
+            f'{self.input_timeout_ns / 1e9:g} s; the last valid one at {self.valid_at / 1e9:.3f} s){why}: the '
+            f'controller is lost; the demand ramps to zero at {self.core.safe_stop_rate:g} V/s and stays (ros2 '
+            f'param set /drive reset_safe_stop true)', t_ns, topic)
+
+    def apply_late(self, demand: float, tick_ns: int | None = None) -> bool:
+        """Real time: the active controller's demand for tick `tick_ns` (validated on arrival) came after its
+        tick began; apply it from now on. True if applied (a valid demand: the lost-controller clock restarts
+        at its tick)."""
         if not self.core.stopping and self.demand_guard.accepts(demand):
             self.applied = float(demand)
+            if tick_ns is not None:
+                self.valid_at = max(self.valid_at or 0, int(tick_ns))
+            return True
+        return False
 
     def put_test_chunk(self, samples) -> None:
         """The test-input chunk of the present tick (held from the last good sample if rejected)."""

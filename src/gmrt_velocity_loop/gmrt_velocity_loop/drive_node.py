@@ -29,6 +29,9 @@ inputs; a controller's answer is due within one exchange interval of its tick
 (applied from the next interval); later ones are applied when they come and
 counted as deadline misses; a demand older than `input_timeout` sim seconds
 triggers the safe stop.
+Both modes: a controller that answers but gives no valid demand (NaN, Inf,
+beyond the DAC range) for more than `input_timeout` seconds of sim time is lost
+the same way (:class:`gmrt_velocity_loop.drive_core.DriveLogic`).
 """
 from __future__ import annotations
 
@@ -75,7 +78,8 @@ class DriveNode(GraphNode):
         schedule = tuple((t, c) for t, c in zip(times, to) if t >= 0 and c)
         try:
             self.logic = DriveLogic(self.p, self.rates, self.periods, controller, tacho_mode,
-                                    init if len(init) > 1 else None, cmd0, rate, schedule, self.test_input)
+                                    init if len(init) > 1 else None, cmd0, rate, schedule, self.test_input,
+                                    input_timeout=self.input_timeout)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         lg = self.logic
@@ -264,9 +268,9 @@ class DriveNode(GraphNode):
                       + f' (deadline: one exchange interval, {self.rates.exchange / 1e6:g} ms); '
                       f'{self.late["count"]} late so far', now, count=n)
 
-    def open_tick(self, t_ns: int, demand, silent: bool = False) -> None:
+    def open_tick(self, t_ns: int, demand, silent: bool = False, held: bool = False) -> None:
         lg = self.logic
-        value, who, fault = lg.begin_tick(t_ns, demand, silent, counted=True)
+        value, who, fault = lg.begin_tick(t_ns, demand, silent, counted=True, held=held)
         self.tick_open = t_ns
         for inbox in self.inbox.values():
             inbox.drop_until(t_ns)
@@ -345,7 +349,7 @@ class DriveNode(GraphNode):
                     self._count_late(tick_ns, lateness)
                 else:
                     self.max_lateness = max(self.max_lateness, lateness)
-                lg.apply_late(value)
+                lg.apply_late(value, tick_ns)
                 self.rt_applied = tick_ns
                 self.publish_applied(t_ns, tick_ns, lg.applied, lg.applied_by, False, lateness, late)
         if t_ns % r.tick == 0 and self.tick_open != t_ns:
@@ -362,20 +366,20 @@ class DriveNode(GraphNode):
             timeout = self.input_timeout * 1e9
             silent = active != lg.none and (last is None and t_ns > timeout or last is not None and
                                             t_ns - last[0] > timeout)
-            demand = None
+            demand, held = None, False
             if lg.needs_demand(t_ns) and not silent:
                 answer = self.inbox[active].take(t_ns)
                 if answer is not None:           # it came before its tick: applied now, on time
                     demand = answer
                     self.rt_applied = t_ns
                 else:
-                    demand = lg.applied          # not in yet: hold (applied when it comes)
+                    held = True                  # not in yet: hold (applied when it comes)
             if silent and not lg.silent:
                 what = 'never came' if last is None else f'silent for {(t_ns - last[0]) / 1e9:.1f} s of sim time'
                 lg.enter_safe_stop(f'{active}/demand {what}: the demand ramps to zero at '
                                    f'{lg.core.safe_stop_rate:g} V/s and stays (ros2 param set /drive '
                                    f'reset_safe_stop true)', t_ns, f'{active}/demand')
-            self.open_tick(t_ns, demand)
+            self.open_tick(t_ns, demand, held=held)
         self.compute_interval()
 
 

@@ -86,6 +86,59 @@ def test_silent_input_ramps_the_demand_to_zero(p):
     assert [e[0] for e in lg.events] == ['safe_stop', 'safe_stop_reset']
 
 
+def _run_ticks(lg, r, t_end: float, answer):
+    """Base ticks up to t_end (s): the active controller answers answer(t_ns) at its ticks (None: no answer).
+    Returns the per-tick (t_ns, applied V, controller, fault) rows."""
+    rows = []
+    for j in range(int(round(t_end * 1e9)) // r.tick):
+        t = j * r.tick
+        lg.controller_for_tick(t)
+        rows.append((t, *lg.begin_tick(t, answer(t) if lg.needs_demand(t) else None)))
+        lg.put_test_chunk(np.zeros(r.steps_per_tick))
+        for k in range(j * r.per_tick, (j + 1) * r.per_tick):
+            lg.interval(k, 0.0)
+    return rows
+
+
+@pytest.mark.parametrize('controller', ['position_loop', 'lqg'])
+def test_all_nan_controller_is_lost_after_input_timeout(p, controller):
+    """Issue 11: a controller whose every answer is NaN from t = 2 s on (it still answers every tick, so it is
+    never silent) is lost once no valid demand has come for input_timeout (1 s) of sim time: the safe stop is
+    entered at 2 + 1 = 3 s exactly, a safety event, and it ramps to 0 V and latches (the answers that come
+    valid again change nothing). Sim time only: the same tick every run."""
+    lg, r = logic(p, controller=controller, safe_stop_rate=2.0, input_timeout=1.0)
+
+    def answer(t):
+        return 1.5 if t < to_ns(2.0) or t >= to_ns(4.0) else math.nan
+
+    rows = _run_ticks(lg, r, 6.0, answer)
+    who = [w for _, _, w, _ in rows]
+    k = who.index('safe_stop')
+    assert rows[k][0] == to_ns(3.0)
+    assert set(who[:k]) == {controller} and set(who[k:]) == {'safe_stop'}      # latched
+    assert all(f for t, _, _, f in rows[:k] if t >= to_ns(2.0) and lg.needs_demand(t))   # held, rejected
+    assert all(v == 1.5 for _, v, _, _ in rows[:k])                          # the last good demand held
+    levels = np.array([v for _, v, _, _ in rows[k:]])
+    assert np.all(np.diff(levels) <= 0) and levels[-1] == 0.0                # 1.5 V at 2 V/s: 0 V after 0.75 s
+    stops = [e for e in lg.events if e[0] == 'safe_stop']
+    assert len(stops) == 1 and stops[0][1] == 'safety' and stops[0][2] == f'{controller}/demand'
+    assert 'no valid demand' in stops[0][3] and 'input_timeout 1 s' in stops[0][3], stops
+    assert lg.core.stop.entered_ns == to_ns(3.0)
+    # the same from a start that is NaN at once: lost at input_timeout
+    lg2, _ = logic(p, controller=controller, input_timeout=1.0)
+    rows2 = _run_ticks(lg2, r, 2.0, lambda t: math.nan)
+    assert next(t for t, _, w, _ in rows2 if w == 'safe_stop') == to_ns(1.0) + lg2.periods[controller]
+
+
+def test_sporadic_bad_answers_and_a_swap_are_not_a_lost_controller(p):
+    """Single NaN answers between valid ones, and a controller swapped in whose clock starts at the swap: no
+    safe stop (the timeout counts from the last valid demand of the active controller)."""
+    lg, r = logic(p, controller='position_loop', input_timeout=0.3, schedule=((1.0, 'lqg'),))
+    rows = _run_ticks(lg, r, 3.0, lambda t: math.nan if (t // to_ns(0.1)) % 3 == 1 else 0.5)
+    assert 'safe_stop' not in [w for _, _, w, _ in rows] and not lg.silent
+    assert any(f for *_, f in rows)
+
+
 def test_velocity_loop_response_of_the_graph_matches_the_continuous_model():
     from gmrt_analysis.graph_response import bandwidth, continuous_response, linear_params, velocity_loop_response
     raw = load_params(AZ)
