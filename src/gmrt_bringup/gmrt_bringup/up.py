@@ -366,35 +366,10 @@ class GraphLaunch:
         self.recorder_error = None
         self.bag_path = None
         spin = threading.Thread(target=self._spin, args=(node, specs), daemon=True)
-        rc = EXIT_OK
-        t_wall0 = None
+        rc = None                     # None: an exception is on its way out (the printed status is the real one)
+        self.t_wall0 = None
         try:
-            try:
-                self.start_processes(specs)
-            except FileNotFoundError as exc:
-                self.log(str(exc))
-                return EXIT_SETUP
-            self._watch(node)
-            spin.start()
-            self._ready.wait(timeout=30.0)
-            if self.recorder_error is not None:
-                self.log(f'cannot record: {self.recorder_error}')
-                return EXIT_SETUP
-            if not self._wait_up(node, [s.name for s in specs]):
-                return EXIT_NODE_DIED if self.dead() else EXIT_OK if self.stop_requested else EXIT_SETUP
-            if not self._wait_controller(node, {s.name for s in specs}):
-                return EXIT_OK if self.stop_requested else EXIT_SETUP
-            pacing = ''
-            if sc.graph.mode == 'lockstep':
-                pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
-                          else ' as fast as it goes')
-            self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}{pacing}; '
-                     f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
-            if not self._start_plant(node):
-                self.log('could not start the plant (parameter service)')
-                return EXIT_NODE_DIED
-            t_wall0 = time.monotonic()
-            rc = self._monitor()
+            rc = self._launch(node, specs, spin)
         finally:
             codes = self.stop_processes()
             recorder = self.recorder
@@ -407,6 +382,7 @@ class GraphLaunch:
             if spin.is_alive():
                 spin.join(timeout=30.0)      # the recorder closes the bag in its own thread
             # the run's wall time: start of the plant to the end of sim time (or the stop), not the shutdown
+            t_wall0 = self.t_wall0
             wall = ((self.t_end_wall or time.monotonic()) - t_wall0) if t_wall0 else 0.0
             self.summary.update({'sim_time': self.sim_ns / 1e9, 'wall_time': wall,
                                  'rtf': (self.sim_ns / 1e9) / wall if wall > 0 else 0.0, 'exit_codes': codes,
@@ -428,10 +404,10 @@ class GraphLaunch:
                     self.log(f'bag {self.bag_path}: {sum(recorder.counts.values())} messages')
                 else:
                     self.log(f'could not finalise the bag: {self.recorder_error}')
-                    rc = rc or EXIT_NODE_DIED
+                    rc = rc if rc is None else rc or EXIT_NODE_DIED
             node.destroy_node()
             rclpy.try_shutdown()
-            if t_wall0 is not None:
+            if t_wall0 is not None and rc is not None:
                 rc = self._summarise(rc)
             self.log(f'{self.stop_reason or "done"}: {self.sim_ns / 1e9:g} s of sim time in {wall:.1f} s wall'
                      + (f' (real-time factor {self.summary["rtf"]:.2f})' if wall > 0 else '')
@@ -439,10 +415,41 @@ class GraphLaunch:
                         if sc.graph.mode == 'realtime' and 'cycles' in self.summary else '')
                      + (f'; late demands {self.summary["late_demands"]} (worst '
                         f'{self.summary["max_demand_lateness"] * 1e3:.1f} ms)' if 'late_demands' in self.summary else '')
-                     + f'; logs in {self.run_dir}; exit {rc}')
+                     + f'; logs in {self.run_dir}' + (f'; exit {rc}' if rc is not None else ''))
             if self.lock is not None:
                 self.lock.release()
         return rc
+
+    def _launch(self, node, specs: list[NodeSpec], spin) -> int:
+        """Start the processes, wait for the graph and the controller, run it: the run's exit status (the
+        caller stops, summarises and prints it)."""
+        sc = self.sc
+        try:
+            self.start_processes(specs)
+        except FileNotFoundError as exc:
+            self.log(str(exc))
+            return EXIT_SETUP
+        self._watch(node)
+        spin.start()
+        self._ready.wait(timeout=30.0)
+        if self.recorder_error is not None:
+            self.log(f'cannot record: {self.recorder_error}')
+            return EXIT_SETUP
+        if not self._wait_up(node, [s.name for s in specs]):
+            return EXIT_NODE_DIED if self.dead() else EXIT_OK if self.stop_requested else EXIT_SETUP
+        if not self._wait_controller(node, {s.name for s in specs}):
+            return EXIT_OK if self.stop_requested else EXIT_SETUP
+        pacing = ''
+        if sc.graph.mode == 'lockstep':
+            pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
+                      else ' as fast as it goes')
+        self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}{pacing}; '
+                 f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
+        if not self._start_plant(node):
+            self.log('could not start the plant (parameter service)')
+            return EXIT_NODE_DIED
+        self.t_wall0 = time.monotonic()
+        return self._monitor()
 
     # ------------------------------------------------------------- domains
     def _choose_domain(self, names: list[str]) -> bool:

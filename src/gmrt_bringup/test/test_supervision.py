@@ -359,3 +359,14 @@ def test_all_nan_controller_is_lost_like_a_silent_one(tmp_path, ros_domain):
     assert round(sim['drive/applied_demand']['t'][sim_who.index('safe_stop')] * 1e9) == 6_000_000_000
     _, _, rows, _ = replay(tmp_path / 'bag')
     assert rows and all(r['identical'] for r in rows), [r for r in rows if not r['identical']]
+
+
+def test_controller_that_never_appears_fails_with_the_printed_status():
+    """Issue 11: the selected outside controller never publishes: `gmrt up` names it and exits 2, and its last
+    line prints that status (it printed 'exit 0')."""
+    res = gmrt('up', ROOT / 'examples' / 'outside_controller' / 'position_step_mine.yaml', '--fast',
+               '--startup-timeout', 2)
+    assert res.returncode == 2, res.stderr
+    assert "the controller 'mine' did not appear within 2 s" in res.stderr, res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.endswith('; exit 2'), last
