@@ -219,6 +219,23 @@ def test_realtime_mode(tmp_path):
     assert 'mode realtime' in res.stderr and 'deadline misses' in res.stderr
 
 
+def test_realtime_late_is_lateness_past_the_deadline(tmp_path):
+    """Issue 11: drive/applied_demand's `late` and `lateness` agree by definition - late exactly when the answer
+    arrived more than one exchange interval (5 ms) after the drive began its tick's interval (a message had
+    late true at 4.6 ms: `late` was judged by the interval it was applied from). Whatever the machine's timing
+    (no bound on the figures themselves)."""
+    res = gmrt('up', SCEN / 'position_step.yaml', '--realtime', '--duration', 5.0, '--record', tmp_path / 'bag')
+    assert res.returncode == 0, res.stderr
+    ad = read_bag(tmp_path / 'bag')['drive/applied_demand']
+    t_ns = np.round(np.asarray(ad['t']) * 1e9).astype(np.int64)
+    answers = t_ns != np.asarray(ad['tick'], np.int64) * 50_000_000      # the late-applied answers' messages
+    assert answers.sum() > 0, 'no answer applied after its tick began'
+    late, lateness = np.asarray(ad['late'], bool), np.asarray(ad['lateness'], float)
+    assert np.array_equal(late, lateness > 0.005), [(float(a), bool(b)) for a, b in zip(lateness, late)
+                                                    if b != (a > 0.005)]
+    assert not late[~answers].any() and not lateness[~answers].any()    # the tick's own message: 0, on time
+
+
 def test_ros2_run(tmp_path):
     res = subprocess.run([ROS2, 'run', 'gmrt_plant', 'plant'], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and 'no axis parameters: give the axis set, --ros-args --params-file' in res.stderr

@@ -25,10 +25,12 @@ inputs stamped with that step, never an older or newer one. An input silent for
 `input_timeout` wall seconds is lost: the safe stop ramps the demand to zero
 and latches (:mod:`gmrt_velocity_loop.safe_stop`) until `reset_safe_stop`.
 Real time: interval k is computed when measurement k arrives, with the latest
-inputs; a controller's answer is due within one exchange interval of its tick
-(applied from the next interval); later ones are applied when they come and
-counted as deadline misses; a demand older than `input_timeout` sim seconds
-triggers the safe stop.
+inputs; a controller's answer is due within one exchange interval (wall clock)
+of the drive's start of its tick, and is applied from the next interval after
+it arrives; one that arrives later (its `lateness` beyond the deadline: exactly
+`AppliedDemand.late`) is applied when it comes and counted as a deadline miss,
+as is one that comes after its tick is over; a demand older than
+`input_timeout` sim seconds triggers the safe stop.
 Both modes: a controller that answers but gives no valid demand (NaN, Inf,
 beyond the DAC range) for more than `input_timeout` seconds of sim time is lost
 the same way (:class:`gmrt_velocity_loop.drive_core.DriveLogic`).
@@ -342,9 +344,10 @@ class DriveNode(GraphNode):
             tick_ns, value, came = self.rt_pending
             self.rt_pending = None
             if not lg.silent and lg.active != lg.none:
-                k_tick = tick_ns // r.exchange
+                # lateness: wall s from the drive's start of the tick's interval to the answer's arrival; the
+                # deadline is one exchange interval, and `late` says exactly that (AppliedDemand.msg)
                 lateness = came - self.rt_tick_wall.get(tick_ns, came)
-                late = self.k - k_tick > 1
+                late = lateness > r.exchange / 1e9
                 if late:
                     self._count_late(tick_ns, lateness)
                 else:
