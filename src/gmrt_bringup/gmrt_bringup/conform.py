@@ -25,16 +25,24 @@ late answers (real time)  the step in real time: the fraction of NAME's demands 
 
 The lockstep rows are exact and do not depend on the machine; the real-time row
 does (its reason gives the measured fraction and the load average).
+
+A controller that exits before it has published NAME/demand stops the battery
+at once: one line with its exit status, when it exited and its last output
+line, exit 1. Ctrl-C or SIGTERM stops the runs and removes the temporary
+directory (exit 130 / 143).
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import queue
+import shutil
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -60,8 +68,11 @@ PERIOD_NS, DAC_RANGE = 100_000_000, 10.0
 class Run:
     """One `gmrt up` run with the controller beside it: exit code, console, bag."""
 
-    def __init__(self, name: str, rc: int, console: str, bag: dict | None, problem: str = ''):
+    def __init__(self, name: str, rc: int, console: str, bag: dict | None, problem: str = '',
+                 never_published: bool = False):
         self.name, self.rc, self.console, self.bag, self.problem = name, rc, console, bag, problem
+        #: the controller exited before it published its demand (nothing else can be judged)
+        self.never_published = never_published
 
     def events(self, kind: str | None = None, topic: str | None = None) -> list[tuple[str, str, int]]:
         ev = (self.bag or {}).get('events')
@@ -74,7 +85,7 @@ class Run:
         return out
 
 
-def _scenario(out: Path, base: str, name: str, **changes) -> Path:
+def _scenario(out: Path, label: str, base: str, name: str, **changes) -> Path:
     d = yaml.safe_load((SCEN / base).read_text())
     d['params'] = str((SCEN / d['params']).resolve())
     graph = changes.pop('graph', {})
@@ -85,17 +96,19 @@ def _scenario(out: Path, base: str, name: str, **changes) -> Path:
     if name not in ctl:
         ctl.append(name)
     d['graph']['controllers'] = ctl
-    path = out / f'{d["name"]}.yaml'
+    path = out / f'{label}.yaml'
     path.write_text(yaml.safe_dump(d, sort_keys=False))
     return path
 
 
 class Battery:
     def __init__(self, command: list[str], name: str, out: Path, startup_timeout: float, late_max: float,
-                 log=print):
-        self.command, self.name, self.out = command, name, out
+                 log=print, keep: bool = False):
+        self.command, self.name, self.out, self.keep = command, name, out, keep
         self.startup_timeout, self.late_max, self.log = startup_timeout, late_max, log
         self.topic = f'{name}/demand'
+        #: set when the battery cannot go on (the controller exited before it published): the one line to print
+        self.fatal = ''
 
     # ------------------------------------------------------------------ runs
     def run(self, label: str, scenario: Path, *up_args, kill_after: float | None = None,
@@ -114,43 +127,99 @@ class Battery:
                                   stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, cwd=ROOT, env=env)
             lines: list[str] = []
             ctl = None
-            t_nodes = None
+            t_started = None          # wall time the controller was started
+            exited = None             # (status, wall s after its start) once it has exited
+            published = False         # gmrt up saw its demand topic
+            start_error = ''
+            got: queue.Queue = queue.Queue()
+
+            def read():
+                for ln in up.stderr:
+                    got.put(ln)
+                got.put(None)
+            threading.Thread(target=read, daemon=True).start()
             try:
-                for line in up.stderr:
-                    lines.append(line)
-                    if ctl is None and (f"waiting for the controller '{self.name}'" in line or not start_after_wait
-                                        and 'ROS domain' in line):
-                        with open(logf, 'w') as fh:
-                            ctl = subprocess.Popen(self.command, env=env, stdout=fh, stderr=subprocess.STDOUT,
-                                                   start_new_session=True)
-                    if 'nodes up' in line:
-                        t_nodes = time.monotonic()
-                        if kill_after is not None and ctl is not None:
-                            self._kill_later(ctl, kill_after)
+                while True:
+                    try:
+                        line = got.get(timeout=0.1)
+                    except queue.Empty:
+                        line = ''
+                    if line is None:
+                        break
+                    if line:
+                        lines.append(line)
+                    if line and ctl is None and not start_error and (
+                            f"waiting for the controller '{self.name}'" in line
+                            or not start_after_wait and 'ROS domain' in line):
+                        try:
+                            with open(logf, 'w') as fh:
+                                ctl = subprocess.Popen(self.command, env=env, stdout=fh, stderr=subprocess.STDOUT,
+                                                       stdin=subprocess.DEVNULL, start_new_session=True)
+                            t_started = time.monotonic()
+                        except OSError as exc:
+                            start_error = f'the controller command could not be started: {exc.strerror or exc}'
+                            up.send_signal(signal.SIGINT)
+                    if line and f"controller '{self.name}' is up" in line:
+                        published = True
+                    if line and 'nodes up' in line and kill_after is not None and ctl is not None:
+                        self._kill_later(ctl, kill_after)
+                    if ctl is not None and exited is None and ctl.poll() is not None:
+                        exited = (ctl.returncode, time.monotonic() - t_started)
+                        if not published and up.poll() is None:
+                            up.send_signal(signal.SIGINT)    # nothing to wait for: stop the graph now
                 rc = up.wait()
             finally:
                 if up.poll() is None:
                     up.send_signal(signal.SIGINT)
-                    up.wait(timeout=120)
+                    try:
+                        up.wait(timeout=120)
+                    except subprocess.TimeoutExpired:
+                        up.kill()
+                        up.wait()
                 if ctl is not None and ctl.poll() is None:
-                    ctl.send_signal(signal.SIGINT)
+                    try:
+                        os.killpg(ctl.pid, signal.SIGINT)
+                    except ProcessLookupError:
+                        pass
                     try:
                         ctl.wait(timeout=20)
                     except subprocess.TimeoutExpired:
-                        ctl.kill()
+                        try:
+                            os.killpg(ctl.pid, signal.SIGKILL)
+                        except ProcessLookupError:
+                            pass
                         ctl.wait()
         console = ''.join(lines)
         problem = ''
-        if ctl is None:
-            problem = 'gmrt up did not get to start the controller'
+        never = False
+        if start_error:
+            problem, never = start_error, True
+        elif ctl is None:
+            problem = 'gmrt up did not get to start the controller: ' + _last_line(console)
+        elif exited is not None and not published:
+            never = True
+            problem = (f'the controller exited with status {exited[0]}, {exited[1]:.1f} s after it was started, '
+                       f'before it published {self.topic}; ' + self._output(logf))
         elif ctl.returncode not in (0, -signal.SIGINT, -signal.SIGKILL, 130) and kill_after is None:
             problem = f'the controller exited with status {ctl.returncode} (its output: {logf})'
         try:
             data = read_bag(bag) if bag.exists() else None
         except Exception as exc:   # noqa: BLE001 - the row says it
             data, problem = None, problem or f'its bag is unreadable ({exc})'
-        del t_nodes
-        return Run(label, rc, console, data, problem)
+        if problem and not never and exited is not None and data is not None and data.get(self.topic):
+            problem += f'; its last demand was for {float(data[self.topic]["t"][-1]):.3f} s of sim time'
+        return Run(label, rc, console, data, problem, never)
+
+    def _output(self, logf: Path) -> str:
+        """Where the controller's output is (with --keep), or its last line (the file goes with the temp dir)."""
+        try:
+            text = logf.read_text(errors='replace')
+        except OSError:
+            text = ''
+        last = _last_line(text) if text.strip() else ''
+        if self.keep:
+            return f'its output: {logf}' + (f' (last line: {last})' if last else ' (empty)')
+        return f'its last output line: {last}' if last else 'it printed nothing'
 
     @staticmethod
     def _kill_later(proc, delay: float) -> None:
@@ -261,8 +330,8 @@ class Battery:
         return ''
 
     def kill_row(self, r: Run) -> str:
-        if r.bag is None:
-            return f'no bag (gmrt up exit {r.rc})'
+        if r.bag is None or 'drive/applied_demand' not in r.bag:
+            return self._basic(r) or f'no drive/applied_demand in the bag (gmrt up exit {r.rc})'
         ad = r.bag['drive/applied_demand']
         who = list(ad['controller'])
         if 'safe_stop' not in who:
@@ -278,18 +347,25 @@ class Battery:
         return ''
 
     def realtime_row(self, r: Run) -> str:
+        """The fraction of NAME's own demands that missed their deadline: of the ticks of NAME's period at which
+        it drove the loop (each answered: :meth:`_basic`), those whose answer the drive flagged late
+        (AppliedDemand.late: lateness past one exchange interval). drive/applied_demand has a message for every
+        base tick and one for every answer applied after its tick began: not a count of NAME's demands."""
         why = self._basic(r)
         if why and not why.startswith('safe stop'):
             return why
         ad = r.bag['drive/applied_demand']
-        mine = [i for i, c in enumerate(ad['controller']) if c == self.name]
-        if not mine:
+        t_ad = np.round(np.asarray(ad['t'], float) * 1e9).astype(np.int64)
+        who = np.asarray(ad['controller'], dtype=object)
+        mine = who == self.name
+        if not mine.any():
             return f'{self.name} never drove the loop in real time'
-        late = int(np.sum(np.asarray(ad['late'])[mine]))
-        frac = late / len(mine)
+        n = len({int(t) for t in t_ad[mine] if t % PERIOD_NS == 0})        # NAME's ticks while it drove
+        late = int(np.sum(np.asarray(ad['late'], bool) & mine))          # one message per late answer
+        frac = late / max(n, 1)
         load = os.getloadavg()[0]
-        worst = float(np.max(np.asarray(ad['lateness'])[mine])) * 1e3
-        text = (f'{late} of {len(mine)} demands late ({100 * frac:.1f} %, at most {100 * self.late_max:g} %; worst '
+        worst = float(np.max(np.asarray(ad['lateness'], float)[mine])) * 1e3
+        text = (f'{late} of {n} demands late ({100 * frac:.1f} %, at most {100 * self.late_max:g} %; worst '
                 f'{worst:.1f} ms; load average {load:.1f})')
         return text if frac > self.late_max else 'measured: ' + text
 
@@ -301,18 +377,18 @@ class Battery:
         out = self.out
         runs: dict[str, Run] = {}
         plan = [
-            ('step', lambda: self.run('step', _scenario(out, 'position_step.yaml', self.name, controller=self.name,
+            ('step', lambda: self.run('step', _scenario(out, 'step', 'position_step.yaml', self.name, controller=self.name,
                                                         duration=20.0), '--fast')),
             ('tracking', lambda: self.run('tracking', _scenario(
-                out, 'sidereal_wind.yaml', self.name, controller=self.name, duration=30.0, wind=None,
+                out, 'tracking', 'sidereal_wind.yaml', self.name, controller=self.name, duration=30.0, wind=None,
                 graph={'nodes': ['plant', 'drive', 'position_loop', 'lqg', 'command_source']}), '--fast')),
             ('swap', lambda: self.run('swap', _scenario(
-                out, 'position_step.yaml', self.name, controller=self.name, duration=20.0,
+                out, 'swap', 'position_step.yaml', self.name, controller=self.name, duration=20.0,
                 switches=[{'t': 6.0, 'controller': 'position_loop'}, {'t': 12.0, 'controller': self.name}]), '--fast')),
-            ('kill', lambda: self.run('kill', _scenario(out, 'position_step.yaml', self.name, controller=self.name,
+            ('kill', lambda: self.run('kill', _scenario(out, 'kill', 'position_step.yaml', self.name, controller=self.name,
                                                         duration=20.0, graph={'input_timeout': 1.0, 'pace': 2.0}),
                                       kill_after=3.0)),
-            ('realtime', lambda: self.run('realtime', _scenario(out, 'position_step.yaml', self.name,
+            ('realtime', lambda: self.run('realtime', _scenario(out, 'realtime', 'position_step.yaml', self.name,
                                                                 controller=self.name, duration=10.0),
                                           '--realtime')),
         ]
@@ -320,38 +396,49 @@ class Battery:
             if key in need:
                 self.log(f'conform: run {key} ...')
                 runs[key] = go()
+                if runs[key].never_published:       # nothing of it can be judged, and the next runs alike
+                    self.fatal = f'{self.name}: {runs[key].problem}'
+                    break
         return runs
 
     def judge(self, rows: list[str], runs: dict[str, Run]) -> list[tuple[str, bool, str]]:
         lock = [runs[k] for k in ('step', 'tracking', 'swap') if k in runs]
         out = []
         for row in rows:
-            if row == 'step':
-                why = self.step_row(runs['step'])
-            elif row == 'late start':
-                why = self.late_start_row(runs['step'])
-            elif row == 'off-grid stamps':
-                why = self._basic(runs['step']) if runs['step'].bag is None else self._rejected(
-                    lock, ('off-grid',), lambda t, v: f'stamp {t / 1e9:.6f} s is not on the {PERIOD_NS / 1e9:g} s '
-                                                      f'grid' if t % PERIOD_NS else '')
-            elif row == 'early stamps':
-                why = self._basic(runs['step']) if runs['step'].bag is None else self._rejected(lock, ('early',))
-            elif row == 'NaN':
-                why = self._basic(runs['step']) if runs['step'].bag is None else self._rejected(
-                    lock, ('NaN', 'Inf', 'outside', 'not a number'),
-                    lambda t, v: '' if math.isfinite(v) and abs(v) <= DAC_RANGE else
-                    f'demand {v!r} at {t / 1e9:.4f} s (finite, within +-{DAC_RANGE:g} V)')
-            elif row == 'tracking':
-                why = self.tracking_row(runs['tracking'])
-            elif row == 'swap':
-                why = self.swap_row(runs['swap'], (6.0, 12.0))
-            elif row == 'kill':
-                why = self.kill_row(runs['kill'])
-            else:
-                why = self.realtime_row(runs['realtime'])
+            try:
+                why = self._judge_row(row, runs, lock)
+            except KeyError as exc:           # a topic the run's bag lacks (the run broke off)
+                run = runs.get(RUN_OF[row] if RUN_OF[row] != 'lockstep' else 'step')
+                why = (f'{exc.args[0]} is not in the bag of the {RUN_OF[row]} run'
+                       + (f' (gmrt up exit {run.rc}: {_last_line(run.console)})' if run is not None else ''))
             out.append((row, not why or why.startswith('measured: '), why))
         return out
 
+    def _judge_row(self, row: str, runs: dict[str, Run], lock: list[Run]) -> str:
+        """'' if `row` passes, 'measured: ...' if it passes with a figure, else why it fails."""
+        step = runs.get('step')
+        if row == 'step':
+            return self.step_row(step)
+        if row == 'late start':
+            return self.late_start_row(step)
+        if row in ('off-grid stamps', 'early stamps', 'NaN') and step.bag is None:
+            return self._basic(step)
+        if row == 'off-grid stamps':
+            return self._rejected(lock, ('off-grid',), lambda t, v: f'stamp {t / 1e9:.6f} s is not on the '
+                                  f'{PERIOD_NS / 1e9:g} s grid' if t % PERIOD_NS else '')
+        if row == 'early stamps':
+            return self._rejected(lock, ('early',))
+        if row == 'NaN':
+            return self._rejected(lock, ('NaN', 'Inf', 'outside', 'not a number'),
+                                  lambda t, v: '' if math.isfinite(v) and abs(v) <= DAC_RANGE else
+                                  f'demand {v!r} at {t / 1e9:.4f} s (finite, within +-{DAC_RANGE:g} V)')
+        if row == 'tracking':
+            return self.tracking_row(runs['tracking'])
+        if row == 'swap':
+            return self.swap_row(runs['swap'], (6.0, 12.0))
+        if row == 'kill':
+            return self.kill_row(runs['kill'])
+        return self.realtime_row(runs['realtime'])
 
 def _last_line(text: str) -> str:
     lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
@@ -365,6 +452,53 @@ def format_table(rows: list[tuple[str, bool, str]]) -> str:
     return '\n'.join(lines)
 
 
+class _Stopped(Exception):
+    """SIGTERM / SIGHUP / SIGINT of `gmrt conform`: the runs stop, the temporary directory goes."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _number(text: str, option: str, ok, rule: str, example: str) -> tuple[float | None, str]:
+    """(value, '') or (None, the one line refusing it)."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if math.isfinite(v) and ok(v):
+        return v, ''
+    return None, f'{option} must be {rule}, got {text!r}; e.g. {option} {example}'
+
+
+def _keep_problem(keep: Path) -> str:
+    if keep.exists() and not keep.is_dir():
+        return f'--keep {keep} is a file; give a directory to keep the runs in (a new or an empty one)'
+    if keep.is_dir():
+        if any(keep.iterdir()):
+            return (f'--keep {keep} is not empty (the runs of an earlier battery?); give a new or an empty '
+                    f'directory')
+        return '' if os.access(keep, os.W_OK) else f'--keep {keep} is not writable; keep the runs elsewhere'
+    parent = next((q for q in keep.parents if q.exists()), Path('.'))
+    if not parent.is_dir():
+        return f'--keep {keep}: {parent} is a file; give a directory path that is not under a file'
+    if not os.access(parent, os.W_OK):
+        return f'--keep {keep}: {parent} is not writable; keep the runs elsewhere'
+    return ''
+
+
+def _command_problem(cmd: list[str]) -> str:
+    exe = cmd[0]
+    if os.sep in exe:
+        if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
+            return (f'the controller command {exe!r} is not an executable file; give the command that starts '
+                    f'it after --, e.g. -- python3 examples/outside_controller/g2_controller.py')
+    elif shutil.which(exe) is None:
+        return (f'the controller command {exe!r} is not on PATH; give the command that starts it after --, e.g. '
+                f'-- python3 examples/outside_controller/g2_controller.py')
+    return ''
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cmd = argv[argv.index('--') + 1:] if '--' in argv else []
@@ -372,47 +506,86 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt conform', description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog='rows:\n' + '\n'.join(__doc__.split('\n\n')[2:4]) +
-                                        '\n\nexit status: 0 every row passed, 1 a row failed, 2 bad arguments')
+                                        '\n\nexit status: 0 every row passed, 1 a row failed or the controller '
+                                        'exited before it published, 2 bad arguments, 130 / 143 interrupted '
+                                        '(Ctrl-C / SIGTERM)')
     ap.add_argument('--name', default='mine', help='the controller\'s name: it publishes NAME/demand (default mine)')
     ap.add_argument('--rows', help=f'comma-separated rows to run (default all: {", ".join(ROWS)})')
-    ap.add_argument('--keep', metavar='DIR', help='keep the scenarios, bags and logs here')
-    ap.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
-                    help='how long the graph waits for the controller (default 30 s)')
-    ap.add_argument('--late-max', type=float, default=0.05, metavar='F',
-                    help='real time: the largest fraction of late demands that passes (default 0.05)')
+    ap.add_argument('--keep', metavar='DIR', help='keep the scenarios, bags and logs here (a new or empty '
+                    'directory)')
+    ap.add_argument('--startup-timeout', default='30', metavar='S',
+                    help='how long the graph waits for the controller, wall s, > 0 (default 30 s)')
+    ap.add_argument('--late-max', default='0.05', metavar='F',
+                    help='real time: the largest fraction of late demands that passes, 0..1 (default 0.05)')
     args = ap.parse_args(own)
+
+    def refuse(text: str) -> int:
+        print(f'gmrt conform: {text}', file=sys.stderr)
+        return 2
     if not cmd:
-        print('gmrt conform: give the controller command after --, e.g. '
-              '`gmrt conform -- python3 examples/outside_controller/g2_controller.py`', file=sys.stderr)
-        return 2
+        return refuse('give the controller command after --, e.g. '
+                      '`gmrt conform -- python3 examples/outside_controller/g2_controller.py`')
     if not args.name.isidentifier():
-        print(f'gmrt conform: --name {args.name!r} is not a name (letters, digits, _)', file=sys.stderr)
-        return 2
+        return refuse(f'--name {args.name!r} is not a name (letters, digits, _)')
+    startup_timeout, why = _number(args.startup_timeout, '--startup-timeout', lambda v: 0 < v <= 86400,
+                                   'a number of seconds in (0, 86400] (how long each run waits for the controller '
+                                   'to publish)', '30')
+    if why:
+        return refuse(why)
+    late_max, why = _number(args.late_max, '--late-max', lambda v: 0 <= v <= 1,
+                            'a fraction of the demands from 0 to 1 (0.05: 5 % may be late)', '0.05')
+    if why:
+        return refuse(why)
     rows = list(ROWS) if not args.rows else [r.strip() for r in args.rows.split(',') if r.strip()]
     unknown = [r for r in rows if r not in ROWS]
-    if unknown:
-        print(f'gmrt conform: unknown row {unknown[0]!r}; rows are: {", ".join(ROWS)}', file=sys.stderr)
-        return 2
-    tmp = None if args.keep else tempfile.TemporaryDirectory(prefix='gmrt-conform-')
-    out = Path(args.keep or tmp.name)
-    out.mkdir(parents=True, exist_ok=True)
-    bat = Battery(cmd, args.name, out, args.startup_timeout, args.late_max,
-                  log=lambda s: print(s, file=sys.stderr, flush=True))
+    if unknown or not rows:
+        return refuse(f'unknown row {unknown[0]!r}; rows are: {", ".join(ROWS)}' if unknown else
+                      f'--rows names no row; rows are: {", ".join(ROWS)}')
+    if args.keep and _keep_problem(Path(args.keep)):
+        return refuse(_keep_problem(Path(args.keep)))
+    if _command_problem(cmd):
+        return refuse(_command_problem(cmd))
+
+    def on_signal(signum, _frame):
+        for sig in handled:                  # the first one stops the battery; the clean-up is not interrupted
+            signal.signal(sig, signal.SIG_IGN)
+        raise _Stopped(signum)
+    handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    old = {sig: signal.signal(sig, on_signal) for sig in handled}
+    tmp = None
     try:
+        try:
+            if args.keep:
+                out = Path(args.keep)
+                out.mkdir(parents=True, exist_ok=True)
+            else:
+                tmp = tempfile.TemporaryDirectory(prefix='gmrt-conform-')
+                out = Path(tmp.name)
+        except OSError as exc:
+            return refuse(f'--keep {args.keep}: {exc.strerror or exc}; keep the runs elsewhere')
+        bat = Battery(cmd, args.name, out, startup_timeout, late_max,
+                      log=lambda s: print(s, file=sys.stderr, flush=True), keep=bool(args.keep))
         runs = bat.runs_for(rows)
-        table = bat.judge(rows, runs)
-    except KeyboardInterrupt:
-        print('gmrt conform: interrupted', file=sys.stderr)
-        return 130
+        table = [] if bat.fatal else bat.judge(rows, runs)
+    except (_Stopped, KeyboardInterrupt) as exc:
+        signum = exc.signum if isinstance(exc, _Stopped) else signal.SIGINT
+        print(f'gmrt conform: stopped by {signal.Signals(signum).name}; the runs were stopped'
+              + (f' (what they wrote is in {args.keep})' if args.keep else ' and their files removed'),
+              file=sys.stderr)
+        return 128 + signum
     finally:
         if tmp is not None:
             tmp.cleanup()
+        for sig, h in old.items():
+            signal.signal(sig, h if h is not None else signal.SIG_DFL)
+    if bat.fatal:
+        print(f'gmrt conform: {bat.fatal}' + (f'; kept in {out}' if args.keep else ''), file=sys.stderr)
+        return 1
     print(f'conformance of `{" ".join(cmd)}` as controller {args.name!r}:')
     print(format_table(table))
     failed = sum(not ok for _, ok, _ in table)
     print(f'\n{len(table) - failed} of {len(table)} rows passed' + (f'; kept in {out}' if args.keep else ''))
     return 1 if failed else 0
-
 
 if __name__ == '__main__':
     sys.exit(main())

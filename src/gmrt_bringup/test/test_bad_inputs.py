@@ -178,6 +178,26 @@ CASES = [
     Case('recover-nothing', 'gmrt bag recover of a file cut inside its first chunk', G + ('bag', 'recover',
                                                                                         '{trunc_early}'), 2,
          ('no complete message to recover',)),
+    # ----------------------------------------------------------------------------------- gmrt conform
+    Case('conform-late-max', 'gmrt conform --late-max -1', G + ('conform', '--late-max', '-1', '--', 'python3', 'c.py'),
+         2, ("--late-max must be a fraction of the demands from 0 to 1", "got '-1'", 'e.g. --late-max 0.05')),
+    Case('conform-late-max-nan', 'gmrt conform --late-max nan', G + ('conform', '--late-max', 'nan', '--', 'python3',
+                                                                     'c.py'), 2,
+         ("--late-max must be a fraction", "got 'nan'")),
+    Case('conform-startup-timeout', 'gmrt conform --startup-timeout 0', G + ('conform', '--startup-timeout', '0', '--',
+                                                                            'python3', 'c.py'), 2,
+         ('--startup-timeout must be a number of seconds in (0, 86400]', "got '0'", 'e.g. --startup-timeout 30')),
+    Case('conform-startup-timeout-text', 'gmrt conform --startup-timeout soon',
+         G + ('conform', '--startup-timeout', 'soon', '--', 'python3', 'c.py'), 2,
+         ('--startup-timeout must be a number of seconds', "got 'soon'")),
+    Case('conform-keep-file', 'gmrt conform --keep onto a file', G + ('conform', '--keep', '{binary}', '--', 'python3',
+                                                                     'c.py'), 2,
+         ('--keep {binary} is a file', 'give a directory')),
+    Case('conform-keep-not-empty', 'gmrt conform --keep onto a directory with files in it',
+         G + ('conform', '--keep', '{workspace}', '--', 'python3', 'c.py'), 2,
+         ('--keep {workspace} is not empty', 'a new or an empty directory')),
+    Case('conform-command', 'gmrt conform -- a command that is not on PATH', G + ('conform', '--', 'mycontroler'), 2,
+         ("the controller command 'mycontroler' is not on PATH", '-- python3 examples/outside_controller/')),
     # ---------------------------------------------------------------------------------------- commands
     Case('unknown-command', 'a misspelled command (gmrt reprot)', G + ('reprot', 'chapter2'), 2,
          ("unknown command 'reprot'", "did you mean 'report'?")),
@@ -229,6 +249,7 @@ def _workspace(d: Path) -> dict[str, str]:
     files['out'] = str(d / 'out')
     files.update(_bags(d))
     files['scenario'] = str(d / 'scenario.yaml')
+    files['workspace'] = str(d)
     return files
 
 
@@ -485,6 +506,12 @@ def test_ctrl_c_and_sigterm_of_a_ros2_run_node_end_it_cleanly(sig, tmp_path):
         assert rc in ((0, 130) if sig == signal.SIGINT else (0, -signal.SIGTERM)), (delay, rc, out)
         if delay < 0:
             assert rc == 0, out
+
+
+def test_conform_keep_names_keep_not_out(files, results):
+    """The refused --keep is named as --keep (the dispatcher's generic line named --out)."""
+    for cid in ('conform-keep-file', 'conform-keep-not-empty'):
+        assert '--out' not in results[cid][2], results[cid]
 
 
 def test_the_docs_table_lists_every_case():

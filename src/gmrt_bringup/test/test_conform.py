@@ -64,3 +64,106 @@ def test_broken_late_start_and_death_fail_their_rows(tmp_path):
     rows = table(dies.stdout)
     assert dies.returncode == 1 and rows['step'][0] == 'FAIL', dies.stdout + dies.stderr
     assert 'safe stop' in rows['step'][1] and 'mine/demand' in rows['step'][1], rows
+
+
+def _realtime_run(n_ticks: int, late_ticks: set[int]):
+    """A real-time run's bag as the drive records it, made up: NAME (100 ms) drives on 50 ms base ticks; every
+    answer comes after its tick began and is applied in a message of its own, the `late_ticks` ones past the
+    5 ms deadline."""
+    import numpy as np
+    from gmrt_bringup.conform import Run
+    rows = []                                      # (t s, tick, controller, late, lateness s)
+    for j in range(2 * n_ticks):
+        rows.append((j * 0.05, j, 'mine', False, 0.0))
+        if j % 2 == 0:
+            k = j // 2
+            lateness = 0.008 if k in late_ticks else 0.002
+            rows.append((j * 0.05 + (0.01 if k in late_ticks else 0.005), j, 'mine', k in late_ticks, lateness))
+    rows.sort(key=lambda r: r[0])
+    ad = {'t': np.array([r[0] for r in rows]), 'tick': np.array([r[1] for r in rows]),
+          'controller': np.array([r[2] for r in rows], dtype=object), 'late': np.array([r[3] for r in rows]),
+          'lateness': np.array([r[4] for r in rows]), 'demand': np.zeros(len(rows))}
+    demand = {'t': np.arange(n_ticks) * 0.1, 'demand': np.zeros(n_ticks)}
+    return Run('realtime', 0, '', {'drive/applied_demand': ad, 'mine/demand': demand})
+
+
+def test_realtime_row_counts_against_the_controllers_own_demands(tmp_path):
+    """Issue 11: the real-time row's fraction is of NAME's own demands (one per tick of its period), not of
+    every drive/applied_demand message (one per base tick plus one per applied answer: 3 per demand here, so
+    5 late of 20 read as 5 of 60, 8.3 %)."""
+    from gmrt_bringup.conform import Battery
+    run = _realtime_run(20, {1, 4, 9, 12, 17})
+    fail = Battery(['true'], 'mine', tmp_path, 30.0, 0.05).realtime_row(run)
+    assert fail.startswith('5 of 20 demands late (25.0 %, at most 5 %; worst 8.0 ms'), fail
+    ok = Battery(['true'], 'mine', tmp_path, 30.0, 0.25).realtime_row(run)
+    assert ok.startswith('measured: 5 of 20 demands late (25.0 %'), ok
+
+
+def test_controller_that_exits_at_once_is_one_line(tmp_path):
+    """Issue 11: a controller that exits at once stops the battery as soon as it has exited (it waited out the
+    start-up timeout, then ended in a KeyError traceback): one line with its status, that it never published
+    and its last output line; exit 1; only the first run was started."""
+    res = gmrt('conform', '--', sys.executable, '-c', "import sys; print('no gains file'); sys.exit(3)",
+               timeout=600)
+    assert res.returncode == 1 and 'Traceback' not in res.stdout + res.stderr, res.stdout + res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert re.fullmatch(r'gmrt conform: mine: the controller exited with status 3, [\d.]+ s after it was started, '
+                        r'before it published mine/demand; its last output line: no gains file', last), last
+    assert 'conform: run step' in res.stderr and 'conform: run tracking' not in res.stderr, res.stderr
+    assert res.stdout == '', res.stdout
+
+
+def test_sigterm_stops_the_runs_and_removes_the_temp_dir(tmp_path):
+    """Issue 11: SIGTERM of `gmrt conform` mid-run: the graph and the controller are stopped, the temporary
+    directory is removed, one line, exit 143 (it left the directory behind)."""
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import time
+
+    import yaml
+
+    from gmrt_common.domain import lock_dir
+    ctl = tmp_path / 'ctl' / 'g2_controller.py'          # a copy: its processes are found by this path
+    ctl.parent.mkdir()
+    shutil.copy(EXAMPLE, ctl)
+    tmp = tmp_path / 'tmp'
+    tmp.mkdir()
+    env = {**os.environ, 'TMPDIR': str(tmp), 'GMRT_DOMAIN_LOCKS': str(lock_dir())}   # the machine's domain locks
+    p = subprocess.Popen([sys.executable, '-m', 'gmrt_analysis.cli', 'conform', '--rows', 'step', '--',
+                          sys.executable, str(ctl)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=HERE.parents[2], env=env)
+    pids = None
+    for _ in range(1200):                                  # until the graph and the controller run
+        dirs = list(tmp.glob('gmrt-conform-*'))
+        if dirs and (dirs[0] / 'step.logs' / 'pids.yaml').exists() and (dirs[0] / 'step.controller.log').exists():
+            pids = yaml.safe_load((dirs[0] / 'step.logs' / 'pids.yaml').read_text())
+            if pids and len(pids) >= 5:
+                break
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.1)
+    assert pids, 'the step run did not start'
+    time.sleep(2.0)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 143, err
+    assert err.strip().splitlines()[-1] == ('gmrt conform: stopped by SIGTERM; the runs were stopped and their '
+                                            'files removed'), err
+    assert 'Traceback' not in out + err, err
+    assert list(tmp.glob('gmrt-conform-*')) == [], list(tmp.iterdir())
+
+    def alive(pid):
+        try:
+            return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'
+        except OSError:
+            return False
+    assert not [n for n, pid in pids.items() if alive(pid)], pids
+    def cmdline(d):
+        try:
+            return (d / 'cmdline').read_bytes()
+        except OSError:
+            return b''
+    mine = [d.name for d in Path('/proc').iterdir() if d.name.isdigit() and str(ctl).encode() in cmdline(d)
+            and alive(d.name)]
+    assert mine == [], mine
