@@ -438,6 +438,39 @@ def _print_independent(s: dict, stream=sys.stdout) -> None:
                   f"{r['verdict']} (found {', '.join(r['found']) or 'nothing'})", file=stream)
 
 
+def markdown_independent(s: dict) -> str:
+    """The README's tables of an independent-truth bench: the figures against their targets, accuracy
+    by family and form, and every miss."""
+    def cnt(cat):
+        rs = [r for r in s['rows'] if r['category'] == cat]
+        return f"{sum(r['right'] for r in rs)} of {len(rs)}"
+
+    def num(x, fmt='.2f'):
+        return 'n/a' if x is None else format(x, fmt)
+    two = [r for r in s['rows'] if r['category'] == 'two']
+    one = sum(bool(r.get('one_of_two')) for r in two)
+    within = num(None if s['param_within_5pct'] is None else 100 * s['param_within_5pct'], '.0f')
+    out = ['| key | target | measured |', '|---|---|---|',
+           f"| `top1_accuracy` (single effects, all forms) | >= 0.95 | **{num(s['top1_accuracy'])}** ({cnt('single')}) |",
+           f"| `null_none_rate` | >= 0.95 | **{num(s['null_none_rate'])}** ({cnt('none')}) |",
+           f"| `median_param_error` (truth's physical parameter, measured on the truth) | <= 0.05 | "
+           f"**{num(s['median_param_error'], '.4f')}** ({within} % of right verdicts within 5 %) |",
+           f"| `two_effect_both_rate` | >= 0.8 | **{num(s['two_effect_both_rate'])}** ({cnt('two')}; one of the "
+           f"two found in {one} of {len(two)}) |",
+           f"| `out_of_library_honest_rate` | >= 0.8 | **{num(s['out_of_library_honest_rate'])}** "
+           f"({cnt('out_of_library')}) |",
+           f"| `median_seconds` | <= 60 | **{num(s['median_seconds'], '.0f')}** (max {num(s['max_seconds'], '.0f')}) |",
+           '',
+           'By family and form (single effects, right / cases):', '', '| family | forms |', '|---|---|']
+    for fam, forms in sorted(s['by_form'].items()):
+        out.append(f"| {fam} | " + ', '.join(f"{f} {e['right']}/{e['cases']}" for f, e in sorted(forms.items())) + ' |')
+    misses = [r for r in s['rows'] if not r['right']]
+    out += ['', 'The misses: ' + ('; '.join(
+        f"case {r['case']} ({r['test']}): {', '.join(r['truth']) or 'null'} -> `{r['verdict']}`"
+        + (f" (found {', '.join(r['found'])})" if r['found'] else '') for r in misses) or 'none') + '.']
+    return '\n'.join(out) + '\n'
+
+
 def _print(s: dict, stream=sys.stdout) -> None:
     from .truth import EFFECT_KINDS
     labels = [k for k in EFFECT_KINDS]
@@ -482,6 +515,9 @@ def main(argv: list[str] | None = None) -> int:
                          'fitting model itself with the candidates\' own parametrisations (model)')
     ap.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
     ap.add_argument('--json', action='store_true', help='print the figures as JSON')
+    ap.add_argument('--markdown', action='store_true',
+                    help="--truth independent: print the README's tables (figures, by form, misses); with "
+                         '--keep on a finished bench it only reads the rows')
     ap.add_argument('--config', default=None, help='nominal parameter file (default config/azimuth.yaml)')
     ap.add_argument('--test', default='composite', choices=sorted(TESTS),
                     help="--truth model: the test recorded (default composite); the independent truth draws its own")
@@ -522,7 +558,9 @@ def main(argv: list[str] | None = None) -> int:
             s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick, only=only)
         else:
             s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
-    if args.json:
+    if args.markdown and args.truth == 'independent':
+        print(markdown_independent(s), end='')
+    elif args.json:
         out = {k: v for k, v in s.items() if k != 'rows'}
         out['cases_detail'] = s['rows']
         print(json.dumps(out, indent=2, default=float))
