@@ -372,3 +372,19 @@ def test_bench_only_picks_cases_of_the_plan():
     with pytest.raises(SystemExit) as e:
         main(['--cases', '10', '--only', '3-12'])
     assert e.value.code == 2
+
+
+def test_bench_markdown_tables_from_rows():
+    from gmrt_doctor.bench import markdown_independent, summarize_independent
+    rows = [{'case': 0, 'category': 'single', 'truth': ['delay/tacho_feedback'], 'test': 'prbs', 'verdict': 'delay',
+             'found': ['delay/tacho'], 'right': True, 'param_error': 0.01, 'seconds': 30.0},
+            {'case': 1, 'category': 'none', 'truth': [], 'test': 'prbs', 'verdict': 'inertia',
+             'found': ['inertia/motor'], 'right': False, 'seconds': 50.0},
+            {'case': 2, 'category': 'two', 'truth': ['backlash/gearbox', 'delay/computation'], 'test': 'prbs',
+             'verdict': 'backlash', 'found': ['backlash/mesh'], 'right': False, 'one_of_two': True, 'seconds': 90.0}]
+    md = markdown_independent(summarize_independent(rows))
+    assert '| `top1_accuracy` (single effects, all forms) | >= 0.95 | **1.00** (1 of 1) |' in md
+    assert '**0.00** (0 of 1; one of the two found in 1 of 1)' in md
+    assert '| delay | tacho_feedback 1/1 |' in md
+    assert 'case 1 (prbs): null -> `inertia` (found inertia/motor)' in md
+    assert '**50** (max 90)' in md
