@@ -15,15 +15,19 @@ late start                the same run, the controller started only after the gr
 off-grid stamps           no NAME/demand rejected for an off-grid stamp (all lockstep runs)
 early stamps              no NAME/demand rejected for an early stamp (all lockstep runs)
 NaN                       no NAME/demand rejected for its value (NaN, Inf, beyond the DAC)
+rejected demands          the drive rejected no NAME/demand for any reason (a wrong `controller`
+                          field, a duplicate stamp, ...; all lockstep runs): the first reason quoted
 tracking                  sidereal ramp from a steady start: the error settles below 60 arcsec
 swap                      NAME -> position_loop -> NAME: both transfers bumpless (< 0.1 V)
 kill                      NAME killed (SIGKILL) mid-run: the drive's safe stop ramps the demand
                           to 0 V and latches; gmrt up reports it (the graph's part of the deal)
-late answers (real time)  the step in real time: the fraction of NAME's demands past their
-                          deadline (one exchange interval) at most --late-max (default 5 %)
+late answers (real time)  the step in real time: no safe stop, a NAME/demand for every tick of its
+                          period, and the fraction of them past their deadline (one exchange
+                          interval) at most --late-max (default 5 %)
 ========================  ==================================================================
 
-The lockstep rows are exact and do not depend on the machine; the real-time row
+A row whose evidence is missing (no NAME/demand in its runs) fails with that
+reason: it does not pass vacuously. The lockstep rows are exact and do not depend on the machine; the real-time row
 does (its reason gives the measured fraction and the load average).
 
 A controller that exits before it has published NAME/demand stops the battery
@@ -54,11 +58,11 @@ __all__ = ['main', 'ROWS']
 ROOT = Path(os.environ.get('GMRT_ROOT', Path(__file__).resolve().parents[3]))
 SCEN = ROOT / 'config' / 'scenarios'
 
-ROWS = ('step', 'late start', 'off-grid stamps', 'early stamps', 'NaN', 'tracking', 'swap', 'kill',
-        'late answers (real time)')
+ROWS = ('step', 'late start', 'off-grid stamps', 'early stamps', 'NaN', 'rejected demands', 'tracking', 'swap',
+        'kill', 'late answers (real time)')
 #: the run each row is judged on
 RUN_OF = {'step': 'step', 'late start': 'step', 'off-grid stamps': 'lockstep', 'early stamps': 'lockstep',
-          'NaN': 'lockstep', 'tracking': 'tracking', 'swap': 'swap', 'kill': 'kill',
+          'NaN': 'lockstep', 'rejected demands': 'lockstep', 'tracking': 'tracking', 'swap': 'swap', 'kill': 'kill',
           'late answers (real time)': 'realtime'}
 ARCSEC = math.pi / 180 / 3600
 #: an outside controller's period (position_loop.T) and the DAC range of the demand
@@ -259,9 +263,21 @@ class Battery:
                 return f'{len(missing)} of {len(ticks)} ticks unanswered (first at {missing[0] * period:.1f} s)'
         return ''
 
-    def _rejected(self, runs: list[Run], words: tuple[str, ...], recorded=None) -> str:
+    def _no_evidence(self, runs: list[Run]) -> str:
+        """'' if NAME published a demand in one of `runs`; else why a row judged on them has nothing to judge."""
+        if any(len(((r.bag or {}).get(self.topic) or {}).get('t', ())) for r in runs):
+            return ''
+        names = ', '.join(r.name for r in runs) or 'no run'
+        first = next((self._basic(r) for r in runs if self._basic(r)), '')
+        return f'no evidence: no demand on {self.topic} in this run ({names})' + (f'; {first}' if first else '')
+
+    def _rejected(self, runs: list[Run], words: tuple[str, ...] | None, recorded=None) -> str:
         """Why NAME's demands broke a rule: from the recorded NAME/demand (`recorded(t_ns, value)` gives the
-        reason a message breaks the rule, exact) and from the drive's rejection events naming `words`."""
+        reason a message breaks the rule, exact) and from the drive's rejection events naming `words` (None:
+        any reason). No NAME/demand in `runs` at all: no evidence, a failure."""
+        missing = self._no_evidence(runs)
+        if missing:
+            return missing
         n, first = 0, ''
         for r in runs:
             d = (r.bag or {}).get(self.topic)
@@ -275,9 +291,14 @@ class Battery:
             return f'{n} demand(s) of {self.topic} break the rule; first: {first}'
         for r in runs:
             for _, reason, count in r.events('rejected', self.topic):
-                if any(w in reason for w in words):
+                if words is None or any(w in reason for w in words):
                     n += count
                     first = first or f'{r.name}: {reason}'
+            if words is None and not r.events('rejected', self.topic):
+                k, why = _console_rejections(r.console, self.topic)   # gmrt up's summary, if /events missed it
+                if k:
+                    n += k
+                    first = first or f'{r.name}: {why}'
         return f'the drive rejected {n} demand(s); first: {first}' if n else ''
 
     def step_row(self, r: Run) -> str:
@@ -350,17 +371,31 @@ class Battery:
         """The fraction of NAME's own demands that missed their deadline: of the ticks of NAME's period at which
         it drove the loop (each answered: :meth:`_basic`), those whose answer the drive flagged late
         (AppliedDemand.late: lateness past one exchange interval). drive/applied_demand has a message for every
-        base tick and one for every answer applied after its tick began: not a count of NAME's demands."""
-        why = self._basic(r)
-        if why and not why.startswith('safe stop'):
-            return why
-        ad = r.bag['drive/applied_demand']
+        base tick and one for every answer applied after its tick began: not a count of NAME's demands.
+        A run that ended in a safe stop (a lost controller) or with fewer NAME/demand than ticks of its period
+        fails, with the counts: the applied ticks alone would count no late answer for the demands never sent."""
+        ad = (r.bag or {}).get('drive/applied_demand')
+        sent = len(((r.bag or {}).get(self.topic) or {}).get('t', ()))
+        if ad is None:
+            return self._basic(r) or f'no drive/applied_demand in the bag (gmrt up exit {r.rc})'
         t_ad = np.round(np.asarray(ad['t'], float) * 1e9).astype(np.int64)
         who = np.asarray(ad['controller'], dtype=object)
+        ticks = len({int(t) for t in t_ad if t % PERIOD_NS == 0})           # every tick of its period in the run
+        counts = f'{sent} {self.topic} for {ticks} ticks of its period'
+        stop = who == 'safe_stop'
+        if stop.any():
+            return (f'safe stop at {t_ad[int(np.argmax(stop))] / 1e9:.2f} s (lost controller): {counts}; '
+                    f'nothing to measure')
+        why = self._basic(r)
+        if why:
+            return why + (f' ({counts})' if why.startswith('safe stop') else '')
         mine = who == self.name
         if not mine.any():
             return f'{self.name} never drove the loop in real time'
         n = len({int(t) for t in t_ad[mine] if t % PERIOD_NS == 0})        # NAME's ticks while it drove
+        if sent < ticks:
+            return (f'only {sent} {self.topic} for {ticks} ticks of its period (the drive applied {n} ticks of '
+                    f'{self.name}); late answers cannot be counted')
         late = int(np.sum(np.asarray(ad['late'], bool) & mine))          # one message per late answer
         frac = late / max(n, 1)
         load = os.getloadavg()[0]
@@ -432,6 +467,8 @@ class Battery:
             return self._rejected(lock, ('NaN', 'Inf', 'outside', 'not a number'),
                                   lambda t, v: '' if math.isfinite(v) and abs(v) <= DAC_RANGE else
                                   f'demand {v!r} at {t / 1e9:.4f} s (finite, within +-{DAC_RANGE:g} V)')
+        if row == 'rejected demands':
+            return self._rejected(lock, None)
         if row == 'tracking':
             return self.tracking_row(runs['tracking'])
         if row == 'swap':
@@ -439,6 +476,20 @@ class Battery:
         if row == 'kill':
             return self.kill_row(runs['kill'])
         return self.realtime_row(runs['realtime'])
+
+def _console_rejections(console: str, topic: str) -> tuple[int, str]:
+    """(count, last reason) of the drive's rejections of `topic` in gmrt up's summary (its console)."""
+    import re
+    n, why = 0, ''
+    for line in console.splitlines():
+        m = re.match(rf'^\s*drive\s+{re.escape(topic)}\s+(\d+)\s*$', line)
+        if m:
+            n += int(m.group(1))
+        m = re.match(r'^\s*last reason at drive: (.*)$', line)
+        if m and topic in m.group(1):
+            why = m.group(1).strip()
+    return n, why or f'{n} rejected (gmrt up\'s summary)'
+
 
 def _last_line(text: str) -> str:
     lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
@@ -469,6 +520,21 @@ def _number(text: str, option: str, ok, rule: str, example: str) -> tuple[float 
     if math.isfinite(v) and ok(v):
         return v, ''
     return None, f'{option} must be {rule}, got {text!r}; e.g. {option} {example}'
+
+
+def parse_rows(text: str | None) -> tuple[list[str], str]:
+    """--rows: (the rows, each once in the order given, '') or ([], the one line refusing it). None: all rows;
+    an empty list ('' or ',') is refused, not read as all."""
+    if text is None:
+        return list(ROWS), ''
+    rows = list(dict.fromkeys(r.strip() for r in text.split(',') if r.strip()))
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        return [], f'--rows: unknown row {unknown[0]!r}; rows are: {", ".join(ROWS)}'
+    if not rows:
+        return [], (f'--rows {text!r} names no row; give one or more of: {", ".join(ROWS)} (or leave --rows out '
+                    f'for all)')
+    return rows, ''
 
 
 def _keep_problem(keep: Path) -> str:
@@ -536,11 +602,9 @@ def main(argv: list[str] | None = None) -> int:
                             'a fraction of the demands from 0 to 1 (0.05: 5 % may be late)', '0.05')
     if why:
         return refuse(why)
-    rows = list(ROWS) if not args.rows else [r.strip() for r in args.rows.split(',') if r.strip()]
-    unknown = [r for r in rows if r not in ROWS]
-    if unknown or not rows:
-        return refuse(f'unknown row {unknown[0]!r}; rows are: {", ".join(ROWS)}' if unknown else
-                      f'--rows names no row; rows are: {", ".join(ROWS)}')
+    rows, why = parse_rows(args.rows)
+    if why:
+        return refuse(why)
     if args.keep and _keep_problem(Path(args.keep)):
         return refuse(_keep_problem(Path(args.keep)))
     if _command_problem(cmd):

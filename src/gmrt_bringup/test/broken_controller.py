@@ -9,6 +9,7 @@ FAULTS, comma-separated:
   early       every 13th tick it also publishes a demand for the next tick, before its encoder sample exists
   late-start  it sleeps 60 s before it starts
   die         it exits (os._exit(1)) at 5 s of sim time
+  bogus-name  it fills every Demand's `controller` field with 'bogus' instead of its name
 """
 import argparse
 import importlib.util
@@ -50,6 +51,8 @@ def main() -> int:
                 k = t // g2.T_NS
                 if 'die' in faults and t >= 5_000_000_000:
                     os._exit(1)
+                if 'bogus-name' in faults:
+                    d.controller = 'bogus'
                 if 'nan' in faults and k % 11 == 5:
                     d.demand = math.nan
                 if 'nan-after' in faults and t >= round(args.at * 1e9):

@@ -29,8 +29,8 @@ def test_example_passes_every_row_and_replays(tmp_path):
     res = gmrt('conform', '--keep', tmp_path, '--late-max', 1.0, '--', sys.executable, EXAMPLE, '--name', 'mine',
                timeout=1800)
     rows = table(res.stdout)
-    assert set(rows) == {'step', 'late start', 'off-grid stamps', 'early stamps', 'NaN', 'tracking', 'swap', 'kill',
-                         'late answers (real time)'}, res.stdout + res.stderr
+    assert set(rows) == {'step', 'late start', 'off-grid stamps', 'early stamps', 'NaN', 'rejected demands',
+                         'tracking', 'swap', 'kill', 'late answers (real time)'}, res.stdout + res.stderr
     assert res.returncode == 0 and all(v[0] == 'pass' for v in rows.values()), res.stdout + res.stderr
     # the real-time figure is shown, not bounded here (a wall-clock measure)
     assert re.search(r'\d+ of \d+ demands late', rows['late answers (real time)'][1]), rows
@@ -167,3 +167,101 @@ def test_sigterm_stops_the_runs_and_removes_the_temp_dir(tmp_path):
     mine = [d.name for d in Path('/proc').iterdir() if d.name.isdigit() and str(ctl).encode() in cmdline(d)
             and alive(d.name)]
     assert mine == [], mine
+
+
+def _events(*rows):
+    """A bag's /events: rows of (kind, topic, reason, count)."""
+    import numpy as np
+    return {'kind': np.array([r[0] for r in rows], dtype=object), 'topic': np.array([r[1] for r in rows], dtype=object),
+            'reason': np.array([r[2] for r in rows], dtype=object), 'count': np.array([r[3] for r in rows])}
+
+
+def test_rows_without_any_demand_fail_with_no_evidence(tmp_path):
+    """D1: a controller that never published in the run (it started 45 s late): the off-grid, early-stamp, NaN
+    and rejected-demand rows had nothing to judge and said pass; now each fails, saying there was no demand."""
+    from gmrt_bringup.conform import Battery, Run
+    run = _realtime_run(20, set())
+    del run.bag['mine/demand']
+    run.name, run.console = 'step', "gmrt up: mine did not appear within 30 s\n"
+    bat = Battery(['true'], 'mine', tmp_path, 30.0, 0.05)
+    rows = bat.judge(['off-grid stamps', 'early stamps', 'NaN', 'rejected demands'], {'step': run})
+    for row, ok, why in rows:
+        assert not ok and why.startswith('no evidence: no demand on mine/demand in this run (step)'), rows
+        assert 'did not appear within 30 s' in why, rows
+    # with the demand there and clean, the same rows pass
+    rows = bat.judge(['off-grid stamps', 'early stamps', 'NaN', 'rejected demands'],
+                     {'step': _realtime_run(20, set())})
+    assert all(ok and why == '' for _, ok, why in rows), rows
+
+
+def test_realtime_row_fails_on_a_safe_stop_and_on_too_few_demands(tmp_path):
+    """D2: a controller killed at 3 s of an 8 s real-time run: 30 mine/demand, then the drive's safe stop drives
+    the ticks. The row counted the applied ticks and passed ('0 of 80 demands late'); now it fails with the
+    counts. Fewer demands than ticks without a safe stop fails too, naming the count."""
+    import numpy as np
+    from gmrt_bringup.conform import Battery
+    bat = Battery(['true'], 'mine', tmp_path, 30.0, 0.05)
+    run = _realtime_run(80, set())
+    ad = run.bag['drive/applied_demand']
+    ad['controller'][np.asarray(ad['t']) >= 3.0 - 1e-9] = 'safe_stop'
+    run.bag['mine/demand'] = {k: v[:30] for k, v in run.bag['mine/demand'].items()}
+    why = bat.realtime_row(run)
+    assert why == ('safe stop at 3.00 s (lost controller): 30 mine/demand for 80 ticks of its period; nothing to '
+                   'measure'), why
+    assert not bat.judge(['late answers (real time)'], {'realtime': run})[0][1]
+    few = _realtime_run(80, set())
+    few.bag['mine/demand'] = {k: v[:30] for k, v in few.bag['mine/demand'].items()}
+    why = bat.realtime_row(few)
+    assert why and not why.startswith('measured') and '80' in why, why
+
+
+def test_rejected_demands_row_quotes_the_drives_reason(tmp_path):
+    """D4: a controller that fills its Demand's `controller` field wrongly ('bogus'): the drive rejects every
+    demand (gmrt up exits 3) but every row passed. The 'rejected demands' row fails on any rejection of NAME's
+    demands, whatever the reason, quoting it: from /events in the bag, or from gmrt up's summary."""
+    from gmrt_bringup.conform import Battery
+    bat = Battery(['true'], 'mine', tmp_path, 30.0, 0.05)
+    reason = ("mine/demand: controller field 'bogus' on mine/demand: expected 'mine' (each controller publishes "
+              "<its name>/demand)")
+    run = _realtime_run(20, set())
+    run.name = 'step'
+    run.bag['events'] = _events(('rejected', 'mine/demand', reason, 1), ('rejected', 'mine/demand', reason, 9))
+    (row, ok, why), = bat.judge(['rejected demands'], {'step': run})
+    assert not ok and why == f'the drive rejected 10 demand(s); first: step: {reason}', why
+    quiet = _realtime_run(20, set())
+    quiet.name = 'step'
+    quiet.console = ('rejected input messages (node, topic, count):\n'
+                     '    drive          mine/demand                  20\n'
+                     f'    last reason at drive: {reason}\n')
+    (row, ok, why), = bat.judge(['rejected demands'], {'step': quiet})
+    assert not ok and why == f'the drive rejected 20 demand(s); first: step: {reason}', why
+    # another input's rejection is not NAME's
+    other = _realtime_run(20, set())
+    other.bag['events'] = _events(('rejected', 'wind/torque', 'wind/torque: NaN', 1))
+    assert bat.judge(['rejected demands'], {'step': other})[0][1]
+
+
+def test_rows_empty_is_refused_and_duplicates_run_once():
+    """D5: `--rows ''` ran the whole battery and `--rows step,step` ran step twice."""
+    from gmrt_bringup.conform import ROWS, parse_rows
+    assert parse_rows('step,step') == (['step'], '')
+    assert parse_rows('NaN, step,NaN') == (['NaN', 'step'], '')
+    assert parse_rows(None) == (list(ROWS), '')
+    for text in ('', ',', ' , '):
+        rows, why = parse_rows(text)
+        assert rows == [] and why.startswith(f'--rows {text!r} names no row; give one or more of: step,'), why
+    res = gmrt('conform', '--rows', '', '--', sys.executable, EXAMPLE, timeout=120)
+    assert res.returncode == 2 and res.stdout == '', res.stdout + res.stderr
+    assert res.stderr.strip().splitlines() == ["gmrt conform: --rows '' names no row; give one or more of: "
+                                               + ', '.join(ROWS) + ' (or leave --rows out for all)'], res.stderr
+
+
+def test_broken_controller_field_fails_the_rejected_demands_row(tmp_path):
+    """D4 with a live controller: every Demand names 'bogus'; the drive rejects them all and conform's
+    'rejected demands' row fails quoting the drive's reason (it passed every row before)."""
+    res = gmrt('conform', '--rows', 'step,rejected demands', '--startup-timeout', 60, '--', sys.executable, BROKEN,
+               '--fault', 'bogus-name', timeout=900)
+    rows = table(res.stdout)
+    assert res.returncode == 1 and 'Traceback' not in res.stdout + res.stderr, res.stdout + res.stderr
+    assert rows['rejected demands'][0] == 'FAIL', rows
+    assert "controller field 'bogus' on mine/demand: expected 'mine'" in rows['rejected demands'][1], rows
