@@ -198,6 +198,9 @@ CASES = [
          ('--keep {workspace} is not empty', 'a new or an empty directory')),
     Case('conform-command', 'gmrt conform -- a command that is not on PATH', G + ('conform', '--', 'mycontroler'), 2,
          ("the controller command 'mycontroler' is not on PATH", '-- python3 examples/outside_controller/')),
+    Case('conform-rows-empty', "gmrt conform --rows '' (an empty list: it ran every row)",
+         G + ('conform', '--rows', '', '--', 'python3', 'c.py'), 2,
+         ("--rows '' names no row; give one or more of: step,", '(or leave --rows out for all)')),
     # ---------------------------------------------------------------------------------------- commands
     Case('unknown-command', 'a misspelled command (gmrt reprot)', G + ('reprot', 'chapter2'), 2,
          ("unknown command 'reprot'", "did you mean 'report'?")),
