@@ -265,3 +265,24 @@ def test_broken_controller_field_fails_the_rejected_demands_row(tmp_path):
     assert res.returncode == 1 and 'Traceback' not in res.stdout + res.stderr, res.stdout + res.stderr
     assert rows['rejected demands'][0] == 'FAIL', rows
     assert "controller field 'bogus' on mine/demand: expected 'mine'" in rows['rejected demands'][1], rows
+
+
+def test_live_no_evidence_and_realtime_death_fail_with_the_counts(tmp_path):
+    """D1 and D2 with a live controller: one that starts after the graph gave up leaves the stamp and NaN rows
+    without evidence (they said pass); one that dies at 5 s of a real-time run ends in the drive's safe stop and
+    the real-time row fails with its demand count (it said '0 of N demands late')."""
+    late = gmrt('conform', '--rows', 'off-grid stamps,early stamps,NaN', '--startup-timeout', 10, '--',
+                sys.executable, BROKEN, '--fault', 'late-start', timeout=600)
+    rows = table(late.stdout)
+    assert late.returncode == 1 and set(rows) == {'off-grid stamps', 'early stamps', 'NaN'}, late.stdout + late.stderr
+    for row, (result, why) in rows.items():
+        assert result == 'FAIL' and why.startswith('no evidence: no demand on mine/demand in this run (step)'), rows
+    dies = gmrt('conform', '--rows', 'late answers (real time)', '--late-max', 1.0, '--', sys.executable, BROKEN,
+                '--fault', 'die', timeout=600)
+    rows = table(dies.stdout)
+    assert dies.returncode == 1 and 'Traceback' not in dies.stdout + dies.stderr, dies.stdout + dies.stderr
+    result, why = rows['late answers (real time)']
+    assert result == 'FAIL' and re.match(r'safe stop at [\d.]+ s \(lost controller\): (\d+) mine/demand for (\d+) '
+                                         r'ticks of its period; nothing to measure$', why), rows
+    sent, ticks = map(int, re.match(r'.*: (\d+) mine/demand for (\d+) ticks', why).groups())
+    assert sent < ticks, why
