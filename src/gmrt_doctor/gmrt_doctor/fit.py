@@ -132,8 +132,15 @@ class _Evaluator:
             out = (None, None, math.inf, None)
             self.memo[k] = out
             return out
-        pred = predict(self.rp, self.cand, q, full, extras)
+        try:
+            pred = predict(self.rp, self.cand, q, full, extras)
+        except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError):
+            pred = None              # the model with these values diverges (an unstable loop): no fit there
         self.n += 1
+        if pred is None or not all(np.all(np.isfinite(y)) for y in pred.analog.values()):
+            out = (None, None, math.inf, None)
+            self.memo[k] = out
+            return out
         rho = self.obj.rho(pred)
         c = self.obj.cost(pred, 'train', rho)
         out = (pred, rho, c, q)
