@@ -174,3 +174,23 @@ def test_a_controller_swap_is_replayed_from_the_recorded_demand(azimuth):
     d = diagnose(rec, azimuth, candidates=_lib('backlash', 'coulomb_friction/stiction', 'delay/demand'), jobs=2)
     assert any('swapped' in n for n in d.notes), d.notes
     assert d.verdict == 'none', (d.verdict, d.located['signals'])
+
+
+def test_a_diverging_model_costs_infinity_not_the_diagnosis(azimuth, monkeypatch):
+    """Values that make the model diverge (NaN states) are a point of infinite cost for the search."""
+    import gmrt_doctor.fit as fit
+    from gmrt_doctor.effects import MotorResistance
+    from gmrt_doctor.objective import Objective, Split
+    from gmrt_doctor.replay import Replayer
+    from gmrt_doctor.truth import synthesize
+    rec = synthesize(azimuth, 'velocity_step', np.random.default_rng(3))
+    rp = Replayer(rec, azimuth)
+    obj = Objective(rec, {'V_tacho': 0.005, 'I_a': 0.3, 'V_cmd': 0.003, 'encoder': 1e-5}, Split(rec))
+    c = MotorResistance()
+    ev = fit._Evaluator(c, azimuth, rp, obj, c.params)
+
+    def diverged(*a, **k):
+        raise ValueError('cannot convert float NaN to integer')
+    monkeypatch.setattr(fit, 'predict', diverged)
+    pred, rho, cost, q = ev(c.nominal(azimuth))
+    assert pred is None and cost == math.inf
