@@ -537,6 +537,12 @@ class CommandClamp(_CurrentLimit):
                 'effects.current_saturation.I_max': float(v['I_max'])}
 
 
+def _run_current(pred) -> np.ndarray | None:
+    """|I_a| (A) of a fitted run at the recording's instants, or None when the run has none."""
+    a = pred.aux if pred is not None else {}
+    return np.abs(a['I_a']) if 'I_a' in a else None
+
+
 def _keep_command_clamp(p: AxisParams, keys: dict) -> dict:
     """`keys` (a limit moved off the card's output) plus the card's clamp as `p` has it: a limit found
     inside the MCC card or in the amplifier comes on top of the configured current-command clamp (cmd A
@@ -684,10 +690,9 @@ class ArmatureLimit(_CurrentLimit):
 
     def report_run(self, p, v, pred):
         """The current the limiter held (threshold + droop) in the fitted run, as a recording shows it."""
-        a = pred.aux if pred is not None else {}
-        if 'I_a' not in a:
+        i = _run_current(pred)
+        if i is None:
             return {}
-        i = np.abs(a['I_a'])
         on = i > v['I_max']
         return {'I_max': float(np.mean(i[on]))} if on.any() else {}
 
@@ -1040,10 +1045,9 @@ class TorqueSaturation(Candidate):
 
     def report_run(self, p, v, pred):
         """The torque constant a constant-K_t model would see over the fitted run: K_t(I) I^2-weighted."""
-        a = pred.aux if pred is not None else {}
-        if 'I_a' not in a:
+        i = _run_current(pred)
+        if i is None:
             return {}
-        i = np.abs(a['I_a'])
         w = i * i
         if not np.sum(w) > 0:
             return {}

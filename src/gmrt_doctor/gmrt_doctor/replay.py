@@ -36,7 +36,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import replace
 from gmrt_common.quantizers import encoder_lsb
 from gmrt_common.discrete import discretize
-from gmrt_sim.analog import AnalogModel
+from gmrt_sim.analog import AnalogModel, structure
 from gmrt_sim.batch import Scenario, Simulator
 from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.current_loop import v_cmd_limit
@@ -72,16 +72,12 @@ def _model_key(p: AxisParams):
         if drop:
             g = dataclasses.replace(g, **{k: 0.0 for k in drop})
         groups.append(g)
-    e = p.effects
-    cs = e.current_saturation
-    inner = cs.enabled and cs.at == 'current_loop'
-    armature = bool(cs.enabled and cs.at == 'armature')
-    ts = e.torque_saturation
-    kt = bool(ts.enabled and ts.slope < 1.0)
+    shape = structure(p)                  # (inner limit, armature limiter, torque saturation, loop delay)
+    _, armature, kt, _ = shape
     # the values of the effects that enter the mode matrices (affine: see _EFFECT_AFFINE)
-    groups.append((cs.armature_gain if armature else None, ts.slope if kt else None))
-    loop_delay = e.delay.at if e.delay.enabled and e.delay.seconds > 0 and e.delay.at != 'demand' else None
-    return tuple(groups) + (inner, armature, kt, loop_delay)
+    groups.append((p.effects.current_saturation.armature_gain if armature else None,
+                   p.effects.torque_saturation.slope if kt else None))
+    return tuple(groups) + shape
 
 
 #: parameters whose every entry in the continuous mode matrices is affine in the
@@ -121,6 +117,7 @@ class _Family:
         self.p0 = model0.p
         self.h = model0.h
         self.dirs: dict = {}
+        self.shape = _model_key(self.p0)[-4:]
 
     def _value(self, p: AxisParams, key: str) -> float:
         return _get(p, key)
@@ -155,7 +152,7 @@ class _Family:
 
     def model(self, p: AxisParams) -> AnalogModel | None:
         """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
-        if p.sim != self.p0.sim or _model_key(p)[-4:] != _model_key(self.p0)[-4:]:
+        if p.sim != self.p0.sim or _model_key(p)[-4:] != self.shape:
             return None
         if (p.current_loop.amp_lag > 0.0) != (self.p0.current_loop.amp_lag > 0.0):
             return None                       # the amplifier lag adds a state
@@ -173,7 +170,7 @@ class _Family:
                     if key not in AFFINE:
                         return None
                     changes[key] = (va, vb)
-        _, arm, kt, _ = _model_key(self.p0)[-4:]
+        _, arm, kt, _ = self.shape
         for key, on in zip(_EFFECT_AFFINE, (arm, kt)):
             va, vb = _get(self.p0, key), _get(p, key)
             if on and va != vb:

@@ -45,7 +45,7 @@ from gmrt_plant.motor import armature_block
 from gmrt_velocity_loop.current_loop import dc_gain, mcc_block
 from gmrt_velocity_loop.velocity_loop import ct_card_block
 
-__all__ = ['INPUTS', 'OUTPUTS', 'Topology', 'topology', 'analog_system', 'AnalogModel', 'mode_index',
+__all__ = ['INPUTS', 'OUTPUTS', 'Topology', 'topology', 'structure', 'analog_system', 'AnalogModel', 'mode_index',
            'N_MODES']
 
 #: equivalent-motor inputs: demand (V), friction torque, wind torque, backlash offset (N m), V_cmd hold (V)
@@ -112,15 +112,21 @@ def _loop_delay(p: AxisParams) -> str | None:
     return d.at if d.enabled and d.seconds > 0.0 and d.at in ('tacho', 'current_command') else None
 
 
+def structure(p: AxisParams) -> tuple[bool, bool, bool, str | None]:
+    """What of `p` changes the analog model's structure: a current limit inside the MCC card, the
+    armature limiter, the torque saturation, the place of a delay inside the loop (or None)."""
+    return _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
+
+
 def topology(p: AxisParams) -> Topology:
     if p.sim.motors == 'pair':
         if p.sim.load != 'antenna':
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
-        if _inner_limit(p) or _armature_limit(p) or _torque_saturation(p) or _loop_delay(p):
+        if any(structure(p)):
             raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
                              "the demand only (effects.current_saturation.at: command, effects.delay.at: demand)")
         return PAIR
-    inner, arm, kt, dl = _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
+    inner, arm, kt, dl = structure(p)
     if not inner and not arm and not kt and not dl:
         return EQUIVALENT
     inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('I_a_hold',) if arm else ()) + \
@@ -152,7 +158,7 @@ def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.Sta
 
 
 def _equivalent(p, clamped, saturated, gap, open_tacho):
-    inner, arm, kt, dl = _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
+    inner, arm, kt, dl = structure(p)
     if p.sim.load == 'antenna':
         mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
         theta = 'theta_c'
