@@ -47,6 +47,21 @@ __all__ = ['main', 'GraphLaunch', 'NodeSpec', 'node_specs', 'flat_parameters', '
 _PR_SET_PDEATHSIG = 1
 
 
+#: s (wall clock): how long the start-up barrier waits for the middleware to match every endpoint
+MATCH_TIMEOUT = 30.0
+
+
+def _call(cli, request, timeout: float):
+    """One service call from a node another thread spins: the response, or None (no service, no answer)."""
+    if not cli.wait_for_service(timeout_sec=timeout):
+        return None
+    fut = cli.call_async(request)
+    t0 = time.monotonic()
+    while not fut.done() and time.monotonic() - t0 < timeout:
+        time.sleep(0.005)
+    return fut.result() if fut.done() else None
+
+
 @dataclasses.dataclass
 class NodeSpec:
     name: str
@@ -439,6 +454,8 @@ class GraphLaunch:
             return EXIT_NODE_DIED if self.dead() else EXIT_OK if self.stop_requested else EXIT_SETUP
         if not self._wait_controller(node, {s.name for s in specs}):
             return EXIT_OK if self.stop_requested else EXIT_SETUP
+        if not self._wait_matched(node, [s.name for s in specs]):
+            return EXIT_NODE_DIED if self.dead() else EXIT_OK
         pacing = ''
         if sc.graph.mode == 'lockstep':
             pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
@@ -683,12 +700,52 @@ class GraphLaunch:
             clock_readers = 1 + len(want & {'command_source', 'wind'})
             matched = matched and node.count_subscribers('/clock') >= clock_readers
             if want <= have and matched and self._services_ready(node):
-                time.sleep(0.5)       # the graph shows both ends; give the pairwise matching a moment
                 return True
             time.sleep(0.1)
         self.log(f'timed out waiting for nodes: missing {", ".join(sorted(want - have)) or "topic matches"}')
         self.stop_reason = 'start-up timeout'
         return False
+
+    def _wait_matched(self, node, names: list[str]) -> bool:
+        """The start-up barrier: every topic endpoint of every node matched by the middleware to every peer
+        the ROS graph shows (``~/endpoint_matches``). The graph's view runs ahead of the pairwise matching,
+        by over a second on a loaded machine: a reader matched after its writer's history moved on lost
+        the run's first inputs, and a node paced by a reader not yet matched held the lockstep up past
+        `input_timeout`. False only when a node died or a stop was requested; a barrier still open after
+        MATCH_TIMEOUT is printed and the run starts (its own checks then name what was lost)."""
+        from gmrt_msgs.srv import EndpointMatches
+        clients = {n: node.create_client(EndpointMatches, f'/{n}/endpoint_matches') for n in names}
+        deadline = time.monotonic() + MATCH_TIMEOUT
+        try:
+            while True:
+                if self.stop_requested:
+                    self.log('stopped before the graph was up')
+                    return False
+                if self.dead():
+                    for n, code in self.dead():
+                        self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
+                    self.stop_reason = 'a node died during start-up'
+                    return False
+                short = []
+                for n, cli in clients.items():
+                    res = _call(cli, EndpointMatches.Request(), 2.0)
+                    if res is None:
+                        short.append(f'{n}: no answer')
+                        continue
+                    for topic, is_pub, got in zip(res.topics, res.is_publisher, res.matched):
+                        peers = node.count_subscribers(topic) if is_pub else node.count_publishers(topic)
+                        if got < peers:
+                            short.append(f'{n} {"publisher" if is_pub else "subscription"} {topic}: {got} of {peers}')
+                if not short:
+                    return True
+                if time.monotonic() > deadline:
+                    self.log(f'the middleware has not matched every endpoint after {MATCH_TIMEOUT:g} s '
+                             f'({"; ".join(short[:4])}{"; ..." if len(short) > 4 else ""}); starting anyway')
+                    return True
+                time.sleep(0.05)
+        finally:
+            for cli in clients.values():
+                node.destroy_client(cli)
 
     def _services_ready(self, node) -> bool:
         services = {n for n, _ in node.get_service_names_and_types()}

@@ -143,6 +143,22 @@ class GraphNode(Node):
         self._event_pub = None
         self._reported: dict[str, tuple[int, int]] = {}   # guard name -> (rejected count reported, at t_ns)
         self.event_counts: dict[str, int] = {}
+        from gmrt_msgs.srv import EndpointMatches
+        self.create_service(EndpointMatches, '~/endpoint_matches', self._endpoint_matches)
+
+    #: the middleware's own topics, not part of the graph's contract
+    _OWN_TOPICS = ('/parameter_events', '/rosout')
+
+    def _endpoint_matches(self, _request, response):
+        """The start-up barrier's question: each topic endpoint and the peers the middleware matched to it."""
+        for ends, is_pub in ((self.publishers, True), (self.subscriptions, False)):
+            for e in ends:
+                if e.topic_name in self._OWN_TOPICS:
+                    continue
+                response.topics.append(e.topic_name)
+                response.is_publisher.append(is_pub)
+                response.matched.append(e.get_subscription_count() if is_pub else e.get_publisher_count())
+        return response
 
     # ----------------------------------------------------------- parameters
     def _declare_axis(self) -> AxisParams:
