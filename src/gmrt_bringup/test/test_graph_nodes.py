@@ -78,6 +78,26 @@ def _set_param_async(node, target, name, value):
     return cli.call_async(SetParameters.Request(parameters=[PMsg(name=name, value=pv)]))
 
 
+def _endpoints(node) -> list[tuple[str, bool]]:
+    from gmrt_msgs.srv import EndpointMatches
+    res = node._endpoint_matches(EndpointMatches.Request(), EndpointMatches.Response())
+    return list(zip(res.topics, res.is_publisher))
+
+
+def _unmatched(nodes, viewer) -> list[str]:
+    """The endpoints whose middleware-matched peers fall short of what the ROS graph shows (seen by
+    `viewer`), from each node's ~/endpoint_matches answer."""
+    from gmrt_msgs.srv import EndpointMatches
+    short = []
+    for n in nodes:
+        res = n._endpoint_matches(EndpointMatches.Request(), EndpointMatches.Response())
+        for topic, is_pub, got in zip(res.topics, res.is_publisher, res.matched):
+            peers = viewer.count_subscribers(topic) if is_pub else viewer.count_publishers(topic)
+            if got < peers:
+                short.append(f'{n.get_name()} {topic}')
+    return short
+
+
 @pytest.fixture(scope='module')
 def graph_run(ros):
     """sidereal_wind for 3 s, all six nodes in this process; at 1 s an invalid and a valid swap request."""
@@ -92,8 +112,9 @@ def graph_run(ros):
     plant = next(n for n in nodes if n.get_name() == 'plant')
     drive = next(n for n in nodes if n.get_name() == 'drive')
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 1.0:
+    while time.monotonic() - t0 < 60.0 and _unmatched(nodes, col):     # the start-up barrier of gmrt up
         ex.spin_once(timeout_sec=0.01)
+    out_unmatched = _unmatched(nodes, col)
     plant.start()
     futures, t_wall = {}, time.monotonic()
     while not plant.finished and time.monotonic() - t_wall < 240:
@@ -106,7 +127,9 @@ def graph_run(ros):
     while time.monotonic() - t1 < 1.0:          # let the last messages arrive
         ex.spin_once(timeout_sec=0.02)
     out = {'sc': sc, 'rec': col.result(), 'futures': futures, 'wall': wall, 'finished': plant.finished,
-           'controller_param': drive.get_parameter('controller').value}
+           'unmatched': out_unmatched,
+           'controller_param': drive.get_parameter('controller').value,
+           'drive_matches': _endpoints(drive)}
     for n in nodes + [col]:
         ex.remove_node(n)
         n.destroy_node()
@@ -115,6 +138,15 @@ def graph_run(ros):
 
 def test_graph_runs_to_the_end(graph_run):
     assert graph_run['finished']
+
+
+def test_every_endpoint_answers_the_start_up_barrier(graph_run):
+    """~/endpoint_matches lists each node's graph endpoints (not the middleware's own) and the barrier closed:
+    every one had the peers the graph shows before the plant started."""
+    assert graph_run['unmatched'] == []
+    drive = graph_run['drive_matches']
+    assert ('/drive/state', True) in drive and ('/plant/measurement', False) in drive
+    assert not any(t in ('/rosout', '/parameter_events') for t, _ in drive)
 
 
 def test_topics_and_rates_in_sim_time(graph_run):
