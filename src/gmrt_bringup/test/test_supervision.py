@@ -276,7 +276,8 @@ def test_interlock_trip_and_current_limit_reported_by_up_replay_and_compare(tmp_
 
 def test_safe_stop_reset_resumes_bumplessly(tmp_path, ros_domain):
     """Issue 11: the active controller stopped (SIGSTOP) in lockstep: safe stop, latched at 0 V; continued
-    (SIGCONT), it catches up (its answers to ticks already past are rejected as stale); after `ros2 param
+    (SIGCONT), it catches up (its answers to ticks already past are dropped: late, not counted as rejected,
+    for nothing waits for them in a safe stop); after `ros2 param
     set /drive reset_safe_stop true` it drives again from the next tick, starting from the applied 0 V
     (bumpless), and the dish goes on to the reference."""
     sc = scenario(tmp_path, 'position_step.yaml', duration=40.0, graph={'input_timeout': 1.0, 'pace': 2.0})

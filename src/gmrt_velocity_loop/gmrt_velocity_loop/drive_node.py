@@ -165,7 +165,8 @@ class DriveNode(GraphNode):
         now_ns = (max(self.k, max(self.meas, default=-1)) + (1 if self.mode == 'realtime' else 0)) * r.exchange
         done_ns = self.tick_open if self.mode == 'lockstep' else max(self.tick_open - 1, self.rt_applied)
         inbox = self.inbox[name]
-        if not inbox.offer(t_ns, msg.demand, msg.controller, now_ns, done_ns, count_stale=name == lg.active and self.mode == 'lockstep'):
+        if not inbox.offer(t_ns, msg.demand, msg.controller, now_ns, done_ns, count_stale=name == lg.active and self.mode == 'lockstep'
+                           and not lg.silent):   # in a safe stop nothing waits for it: late, not wrong
             if self.mode == 'realtime' and name == lg.active and t_ns <= done_ns and t_ns % inbox.period == 0:
                 self._count_late(t_ns, None)      # its tick is over: a deadline missed for good
             self.publish_status(self.now_ns)
