@@ -100,11 +100,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f'  {h.key:40s} held-out gain {100 * h.gain:6.2f} %  NRMSE {h.heldout_nrmse_before:.4g} -> '
                   f'{h.heldout_nrmse_after:.4g}  ({flag})  {_params(h.params, h.sd)}')
         for e in d.effects:
+            what = (f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}'
+                    if d.remainder.get('small') else f'explains {100 * e.share:.0f} % of the mismatch')
             print(f'effect: {e.hypothesis.effect} ({e.hypothesis.form}, at {e.hypothesis.acts_at}): '
-                  f'{_params(e.params, e.sd)}; explains {100 * e.share:.0f} % of the mismatch')
+                  f'{_params(e.params, e.sd)}; {what}')
         if d.remainder.get('note'):
             print(f"remainder: {d.remainder['note']}")
-    print(f'verdict: {d.verdict}  ({d.seconds:.1f} s, {d.n_sims} simulations)')
+    small = ' (small: within the noise floor of every signal)' if d.remainder.get('small') else ''
+    print(f'verdict: {d.verdict}{small}  ({d.seconds:.1f} s, {d.n_sims} simulations)')
     if not args.quiet:
         print(f"wrote {files['diagnosis']}, {files['model']}, {files['report']}")
     return 0

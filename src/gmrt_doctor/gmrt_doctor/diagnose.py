@@ -13,7 +13,9 @@
    channel. The verdict is
 
    * ``none``: the nominal model's residual is at its noise floor in every
-     channel;
+     channel, and no candidate is confirmed beyond what a null recording
+     shows (a *small* effect, within every floor but at z >= Z_STRONG on
+     the held-out blocks, is named, with ``remainder.small``);
    * ``unexplained``: there is a mismatch, and no effect of the library
      explains enough of it (less than EXPLAINED_MIN of the excess residual);
      what remains is described (where, in which band and regime);
@@ -36,7 +38,7 @@ from .locate import locate, mains_lines, noise_floors
 from .objective import Objective, Split
 from .recording import Recording, RecordingError
 from .replay import Prediction, Replayer, SimCache, resolve
-from .score import Hypothesis, pick, score_fits
+from .score import Z_STRONG, Hypothesis, pick, score_fits
 from .stack import Joint
 
 __all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE']
@@ -196,9 +198,15 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     located_any = bool(located.get('mismatched_signals'))
     found: list[tuple[Candidate, dict, Hypothesis]] = []
     if chosen is not None and not located_any:
-        chosen.notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
-                            'so there is no mismatch to explain')
-        chosen = None
+        if chosen.z >= Z_STRONG:
+            chosen.notes.append(f'small: every signal of the nominal model is within its noise floor, but the '
+                                f'held-out blocks confirm it far beyond what a null recording shows '
+                                f'(z = {chosen.z:.3g} >= {Z_STRONG:g})')
+        else:
+            chosen.notes.append('not claimed: no signal of the nominal model stands above its noise floor, '
+                                f'so there is no mismatch to explain (a small effect needs z >= {Z_STRONG:g}; '
+                                f'z = {chosen.z:.3g})')
+            chosen = None
     if chosen is not None:
         found.append((_cand(cands, chosen), dict(chosen.fit.values), chosen))
     current = chosen.fit if chosen is not None else None
@@ -334,7 +342,8 @@ def _effects(found, final: FitResult | None, p: AxisParams) -> list[Effect]:
         sd = dict(h.sd)
         if final is not None and final.sd and len(found) > 1:
             sd = {k.split('.', 1)[1]: x for k, x in final.sd.items() if k.startswith(f'{i}.')} or sd
-        out.append(Effect(hypothesis=h, candidate=c, values=v, params=params, sd=sd, share=h.share))
+        # (a small effect, below every floor, has a base excess of ~0 to share out: it explains all there is)
+        out.append(Effect(hypothesis=h, candidate=c, values=v, params=params, sd=sd, share=min(h.share, 1.0)))
         q = c.apply(q, v)
     return out
 
@@ -343,6 +352,11 @@ def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, 
     """The verdict and what remains above the floor after the effects found."""
     located_any = bool(located.get('mismatched_signals'))
     if not located_any:
+        if effects:       # a small effect, claimed on its held-out evidence alone (Z_STRONG)
+            h = effects[0].hypothesis
+            return h.effect, {'explained_share': 1.0, 'mismatched_signals': [], 'small': True,
+                              'note': f'every signal of the nominal model is within its noise floor, and '
+                                      f'{h.key} is confirmed on the held-out blocks at z = {h.z:.3g}'}
         return 'none', {'explained_share': 1.0, 'mismatched_signals': [],
                         'note': 'every signal of the nominal model is at its noise floor'}
     pred = final.pred if final is not None else nominal

@@ -340,8 +340,9 @@ def _verdict_box(d: Diagnosis) -> str:
         return ('<p class="v none">Verdict: <b>none</b>. Every signal of the nominal model is at its noise '
                 'floor: there is nothing to explain.</p>')
     eff = ''.join(f'<li><b>{html.escape(e.hypothesis.effect)}</b> ({html.escape(e.hypothesis.form)}, at '
-                  f'{html.escape(e.hypothesis.acts_at)}): {_param_text(e)}; explains {100 * e.share:.0f} % of '
-                  f'the mismatch' + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
+                  f'{html.escape(e.hypothesis.acts_at)}): {_param_text(e)}; ' +
+                  (f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}' if rem.get('small')
+                   else f'explains {100 * e.share:.0f} % of the mismatch') + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
                                       if e.hypothesis.alternative_forms else '') +
                   (f'; not distinguishable from {", ".join(e.hypothesis.indistinguishable)}'
                    if e.hypothesis.indistinguishable else '') + '</li>' for e in d.effects)
@@ -357,6 +358,10 @@ def _verdict_box(d: Diagnosis) -> str:
         head = (f'<p class="v bad">Verdict: <b>unexplained</b>. {html.escape(rem.get("note", ""))}. '
                 f'Explained: {100 * share:.0f} % of the mismatch.')
         return head + (f' Partial effects:<ul>{eff}</ul>' if eff else '') + left + '</p>'
+    if rem.get('small'):
+        return (f'<p class="v warn">Verdict: <b>{html.escape(d.verdict)}</b> (<b>small</b>): '
+                f'{html.escape(rem.get("note", ""))}. Its effect on the recording is within the noise, so '
+                f'check it on a recording that excites it more.<ul>{eff}</ul></p>')
     cls = 'v' if d.confident else 'v warn'
     note = '' if d.confident else ' <b>(with a remainder: see below)</b>'
     return (f'<p class="{cls}">Verdict: <b>{html.escape(d.verdict)}</b>{note}. {100 * share:.0f} % of the '

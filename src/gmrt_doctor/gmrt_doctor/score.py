@@ -22,7 +22,12 @@ over). A candidate is **significant** when either
   2.33 (one-sided 1 %). A large held-out improvement is evidence by itself:
   the conservative s_s^2 makes z small exactly when much is left to
   explain, and on null recordings no candidate gains more than a few %
-  (docs/doctor.md "Calibration").
+  (docs/doctor.md "Calibration"), or
+* z >= Z_STRONG = 10 whatever the gain: a small effect (an armature
+  resistance 35 % off behind the current loop moves every signal by less
+  than its noise floor, a 3 % held-out gain) that the held-out blocks still
+  confirm far beyond anything a null recording shows (the largest z of a
+  material candidate over the independent bench's 11 nulls was 6.3).
 
 A significant candidate is **claimable** when it is also identifiable (its
 primary parameters are determined), material (large enough to be physics
@@ -61,12 +66,13 @@ from .objective import Objective
 from .replay import Prediction
 
 __all__ = ['Hypothesis', 'score_fits', 'pick', 'nrmse', 'signal_nrmse', 'distinguishable',
-           'ALPHA', 'MIN_GAIN', 'BIG_GAIN', 'Z_BIG', 'RUNNER_UP', 'TIE']
+           'ALPHA', 'MIN_GAIN', 'BIG_GAIN', 'Z_BIG', 'Z_STRONG', 'RUNNER_UP', 'TIE']
 
 ALPHA = 0.01
 MIN_GAIN = 0.02
 BIG_GAIN = 0.20
 Z_BIG = 2.33
+Z_STRONG = 10.0
 RUNNER_UP = 0.5
 TIE = 0.01
 
@@ -195,12 +201,14 @@ def score_fits(fits: list[FitResult], base: Prediction, obj: Objective, located:
             pval = float(stats.norm.sf(z))
         else:
             z, pval = 0.0, 1.0
-        sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG))
+        sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG)
+                   or z >= Z_STRONG)
         notes = base_kw.pop('notes')
         if not sig:
             notes.append(f'does not beat the base model significantly (held-out gain {100 * gain:.2f} %, '
                          f'z = {z:.3g}, p = {pval:.2g}; needs p < {ALPHA / m:.2g} and a gain >= '
-                         f'{100 * MIN_GAIN:.0f} %, or a gain >= {100 * BIG_GAIN:.0f} % with z >= {Z_BIG})')
+                         f'{100 * MIN_GAIN:.0f} %, or a gain >= {100 * BIG_GAIN:.0f} % with z >= {Z_BIG}, '
+                         f'or z >= {Z_STRONG:g})')
         if f.immaterial:
             notes.append(f'too small to be a finding: {f.immaterial}')
         if f.implausible:

@@ -194,3 +194,29 @@ def test_a_diverging_model_costs_infinity_not_the_diagnosis(azimuth, monkeypatch
     monkeypatch.setattr(fit, 'predict', diverged)
     pred, rho, cost, q = ev(c.nominal(azimuth))
     assert pred is None and cost == math.inf
+
+
+@pytest.mark.parametrize('case, verdict', [(80, 'motor_resistance'), (85, 'none')], ids=['R_m_-33%', 'null'])
+def test_a_small_effect_is_named_on_its_held_out_evidence(azimuth, tmp_path, case, verdict):
+    """Independent truth (gmrt_truth, the bench's plan, seed 0): an armature resistance 33 % low behind the
+    current loop leaves every signal within its noise floor, but the held-out blocks confirm it at z >> 10:
+    named, marked small, R_m within 2 % of the truth's. A null recording of the plan with a candidate that
+    does gain (an amplifier voltage limit, z about 6) stays `none`."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.score import Z_STRONG
+    c = draw_bench(110, 0)[case]
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib(
+        'motor_resistance', 'current_saturation/amplifier_voltage', 'delay/demand'), jobs=2, max_effects=1)
+    assert not d.located['mismatched_signals']
+    assert d.verdict == verdict, [(h.key, h.z, h.notes) for h in d.hypotheses[:3]]
+    if verdict == 'none':
+        assert all(h.z < Z_STRONG for h in d.hypotheses if h.status == 'fitted' and h.material)
+        return
+    assert d.remainder['small'] and 'noise floor' in d.remainder['note']
+    assert d.effects[0].hypothesis.z >= Z_STRONG
+    assert d.effects[0].params['R_m'] == pytest.approx(0.669 * azimuth.motor.R_m, rel=0.02)
