@@ -341,6 +341,13 @@ class GraphLaunch:
             try:
                 p.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                try:            # every graph node dumps its threads' stacks to its log on SIGUSR1
+                    p.send_signal(signal.SIGUSR1)
+                    time.sleep(0.3)
+                except ProcessLookupError:
+                    pass
+                self.log(f'node {name} did not stop within {grace:g} s of SIGINT: terminated; the stacks of its '
+                         f'threads at that moment are at the end of {self.run_dir / (name + ".log")}')
                 p.terminate()
                 try:
                     p.wait(timeout=2.0)

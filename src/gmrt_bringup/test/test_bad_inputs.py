@@ -493,6 +493,8 @@ def _node_stops_cleanly(sig: int, delay: float, tmp_path: Path) -> tuple[int, st
         try:
             rc = p.wait(timeout=60)
         except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGUSR1)      # the node's threads' stacks into its log (faulthandler)
+            time.sleep(1.0)
             p.kill()
             rc = p.wait()
             return rc, log.read_text() + '\n(hung)'

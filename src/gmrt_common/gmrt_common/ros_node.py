@@ -374,6 +374,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
     an override the node does not declare is refused.
     """
     from gmrt_common.node_params import check_files, check_overrides, params_files
+    import faulthandler
+    import signal
+    faulthandler.register(signal.SIGUSR1, all_threads=True)   # `kill -USR1 PID`: where is it stuck?
     args = list(args if args is not None else sys.argv)
     label = _exe_name(args)
     own = args[1:args.index('--ros-args')] if '--ros-args' in args else args[1:]
