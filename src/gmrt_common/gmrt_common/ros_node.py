@@ -143,8 +143,6 @@ class GraphNode(Node):
         self._event_pub = None
         self._reported: dict[str, tuple[int, int]] = {}   # guard name -> (rejected count reported, at t_ns)
         self.event_counts: dict[str, int] = {}
-        from gmrt_msgs.srv import EndpointMatches
-        self.create_service(EndpointMatches, '~/endpoint_matches', self._endpoint_matches)
 
     #: the middleware's own topics, not part of the graph's contract
     _OWN_TOPICS = ('/parameter_events', '/rosout')
@@ -272,10 +270,14 @@ class GraphNode(Node):
                 return f'normal scheduling (SCHED_FIFO refused: {exc})'
 
     # --------------------------------------------------------------- status
-    def make_status(self, msg_type, topic: str, event_type=None) -> None:
+    def make_status(self, msg_type, topic: str, event_type=None, matches_type=None) -> None:
         """The node's status publisher (type gmrt_msgs/Status) and, with `event_type` (gmrt_msgs/Event), its
-        /events publisher (the types are passed in: this package sits below gmrt_msgs' users)."""
+        /events publisher; with `matches_type` (gmrt_msgs/srv/EndpointMatches) its ``~/endpoint_matches``
+        service, which `gmrt up`'s start-up barrier asks (the types are passed in: this package sits on the
+        ground floor beside gmrt_msgs)."""
         Event = event_type
+        if matches_type is not None:
+            self.create_service(matches_type, '~/endpoint_matches', self._endpoint_matches)
         self.status_pub = self.create_publisher(msg_type, topic, STATUS_QOS)
         self._status_type = msg_type
         if Event is not None:

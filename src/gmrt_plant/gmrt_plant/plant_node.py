@@ -32,6 +32,7 @@ from gmrt_common.graph import TOPICS, offer
 from gmrt_common.ros_node import (CLOCK_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, PROGRESS_QOS, ConfigError, GraphNode, HotSpinner, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, DriveCurrent, Measurement, PlantState, Status, WindTorque
+from gmrt_msgs.srv import EndpointMatches
 from gmrt_plant.interlocks import LATCHED, describe
 from gmrt_plant.plant_core import INTERLOCK_CURRENT_LIMIT, PlantLogic
 
@@ -68,7 +69,7 @@ class PlantNode(GraphNode):
         self.pub_enc = self.create_publisher(Measurement, TOPICS['encoder'], LOCKSTEP_QOS)
         self.pub_state = self.create_publisher(PlantState, TOPICS['plant_state'], LOCKSTEP_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', CLOCK_QOS)
-        self.make_status(Status, TOPICS['plant_status'], Event)
+        self.make_status(Status, TOPICS['plant_status'], Event, EndpointMatches)
         self.pending: dict[int, object] = {}
         #: wind samples further ahead than this are refused (the wind node publishes 1 s ahead; 60 s at most)
         self.wind_window = int(60 * 1_000_000_000 // self.rates.wind) + 1

@@ -18,6 +18,7 @@ from gmrt_common.graph import TOPICS, seconds
 from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot, stamp,
                                   stamp_ns)
 from gmrt_msgs.msg import Event, Measurement, Status, WindTorque
+from gmrt_msgs.srv import EndpointMatches
 from gmrt_plant.wind import WindCore
 
 __all__ = ['WindNode', 'main']
@@ -37,7 +38,7 @@ class WindNode(GraphNode):
                                         1e9)
         self.core = WindCore(v, ti, k, seed, seconds(self.rates.wind))
         self.pub = self.create_publisher(WindTorque, TOPICS['wind'], LOCKSTEP_QOS)
-        self.make_status(Status, TOPICS['wind_status'], Event)
+        self.make_status(Status, TOPICS['wind_status'], Event, EndpointMatches)
         self.create_subscription(Clock, '/clock', lambda m: self.publish_until(stamp_ns(m.clock)), CLOCK_SUB_QOS)
         if self.mode == 'lockstep':      # as the command source: a late reader of /clock misses ticks
             self.create_subscription(Measurement, TOPICS['encoder'],

@@ -26,6 +26,7 @@ from gmrt_common.graph import TOPICS, reference_at, test_chunk
 from gmrt_common.ros_node import (CLOCK_SUB_QOS, LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, ConfigError, GraphNode, float_array, graph_rates_param,
                                   run_node, spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, Measurement, Reference, Status, TestInput
+from gmrt_msgs.srv import EndpointMatches
 from gmrt_position_loop.commands import from_spec
 
 __all__ = ['CommandNode', 'main']
@@ -50,7 +51,7 @@ class CommandNode(GraphNode):
         self.duration = self.node_param('duration', 0.0, 'last tick before this sim time (0: run on)', 's', 0.0, 1e9)
         self.pub_ref = self.create_publisher(Reference, TOPICS['reference'], LOCKSTEP_QOS)
         self.pub_test = self.create_publisher(TestInput, TOPICS['test_input'], LOCKSTEP_QOS)
-        self.make_status(Status, TOPICS['command_status'], Event)
+        self.make_status(Status, TOPICS['command_status'], Event, EndpointMatches)
         self.next = 0
         self.create_subscription(Clock, '/clock', self.on_clock, CLOCK_SUB_QOS)
         if self.mode == 'lockstep':

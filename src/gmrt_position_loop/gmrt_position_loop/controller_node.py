@@ -31,6 +31,7 @@ from gmrt_common.graph import InputGuard, offer
 from gmrt_common.ros_node import (LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, REALTIME_SUB_QOS, GraphNode, graph_rates_param, run_node, spin_hot,
                                   stamp, stamp_ns)
 from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveState, Measurement, Reference, Status
+from gmrt_msgs.srv import EndpointMatches
 
 __all__ = ['ControllerNode', 'main']
 
@@ -57,7 +58,7 @@ class ControllerNode(GraphNode):
         self.z_guard = InputGuard(TOPICS['drive_state'], -1e6, 1e6, 'V')
         self.input_guards = [self.enc_guard, self.tacho_guard, self.ref_guard, self.applied_guard, self.z_guard]
         self.pub = self.create_publisher(Demand, demand_topic(name), LOCKSTEP_QOS)
-        self.make_status(Status, f'{name}/status', Event)
+        self.make_status(Status, f'{name}/status', Event, EndpointMatches)
         self.enc: dict[int, tuple] = {}
         self.ref: dict[int, float] = {}
         self.applied: dict[int, tuple[str, float]] = {}

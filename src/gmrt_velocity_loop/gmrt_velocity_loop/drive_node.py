@@ -51,6 +51,7 @@ from gmrt_common.graph import TOPICS, demand_topic, offer
 from gmrt_common.ros_node import (LOCKSTEP_QOS, LOCKSTEP_SUB_QOS, ConfigError, GraphNode, float_array, graph_rates_param, run_node,
                                   spin_hot, stamp, stamp_ns)
 from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveCurrent, DriveState, Measurement, Status, TestInput
+from gmrt_msgs.srv import EndpointMatches
 from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.demand_inbox import DemandInbox
 from gmrt_velocity_loop.drive_core import DriveLogic
@@ -91,7 +92,7 @@ class DriveNode(GraphNode):
         self.pub_cur = self.create_publisher(DriveCurrent, TOPICS['current'], LOCKSTEP_QOS)
         self.pub_state = self.create_publisher(DriveState, TOPICS['drive_state'], LOCKSTEP_QOS)
         self.pub_applied = self.create_publisher(AppliedDemand, TOPICS['applied'], LOCKSTEP_QOS)
-        self.make_status(Status, TOPICS['drive_status'], Event)
+        self.make_status(Status, TOPICS['drive_status'], Event, EndpointMatches)
         self.meas: dict[int, float] = {}
         self.last_seen: dict[str, float] = {}
         self.latest_demand: dict[str, tuple[int, float]] = {}
