@@ -356,7 +356,10 @@ def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, 
             h = effects[0].hypothesis
             return h.effect, {'explained_share': 1.0, 'mismatched_signals': [], 'small': True,
                               'note': f'every signal of the nominal model is within its noise floor, and '
-                                      f'{h.key} is confirmed on the held-out blocks at z = {h.z:.3g}'}
+                                      f'{h.key} is confirmed on the held-out blocks at z = {h.z:.3g}; its '
+                                      f'uncertainties are statistical only: at this size the model\'s own '
+                                      f'small errors can move it by more (on the independent bench the fitted change was off by 1-55 % '
+                                      f'of the true one)'}
         return 'none', {'explained_share': 1.0, 'mismatched_signals': [],
                         'note': 'every signal of the nominal model is at its noise floor'}
     pred = final.pred if final is not None else nominal
