@@ -226,6 +226,7 @@ def test_unexcited_effect_is_not_claimed(azimuth):
 
 
 # ------------------------------------------------------------------ the bench
+@pytest.mark.timeout(1800)   # 8 diagnoses: 357 s on a quiet 2-core machine, over 600 s beside a bench
 def test_small_bench_meets_the_targets_in_spirit():
     from gmrt_doctor.bench import run_bench
     cfg = str(Path(os.environ['GMRT_ROOT']) / 'config' / 'azimuth.yaml')
