@@ -676,19 +676,24 @@ class GraphLaunch:
                 self._progress_sent = done
                 self._progress_pub.publish(Clock(clock=stamp(done)))
 
+    def _start_up_over(self) -> bool:
+        """During start-up: a stop was requested or a node died (each said, the stop reason set)."""
+        if self.stop_requested:
+            self.log('stopped before the graph was up')
+            return True
+        dead = self.dead()
+        for n, code in dead:
+            self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
+        if dead:
+            self.stop_reason = f'node {dead[0][0]} died during start-up'
+        return bool(dead)
+
     def _wait_up(self, node, names: list[str]) -> bool:
         """All node names visible and the lockstep topics matched (or a node died / stop requested)."""
         deadline = time.monotonic() + self.startup_timeout
         want = set(names)
         while time.monotonic() < deadline:
-            if self.stop_requested:
-                self.log('stopped before the graph was up')
-                return False
-            dead = self.dead()
-            if dead:
-                for n, code in dead:
-                    self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
-                self.stop_reason = f'node {dead[0][0]} died during start-up'
+            if self._start_up_over():
                 return False
             have = {n for n, _ in node.get_node_names_and_namespaces()}
             matched = True
@@ -725,13 +730,7 @@ class GraphLaunch:
         deadline = time.monotonic() + MATCH_TIMEOUT
         try:
             while True:
-                if self.stop_requested:
-                    self.log('stopped before the graph was up')
-                    return False
-                if self.dead():
-                    for n, code in self.dead():
-                        self.log(f'node {n} exited during start-up: {exit_reason(code)}{self.log_lines(n)}')
-                    self.stop_reason = 'a node died during start-up'
+                if self._start_up_over():
                     return False
                 short = []
                 for n, cli in clients.items():
@@ -763,15 +762,10 @@ class GraphLaunch:
         from rcl_interfaces.msg import ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
         cli = node.create_client(SetParameters, '/plant/set_parameters')
-        if not cli.wait_for_service(timeout_sec=10.0):
-            return False
         req = SetParameters.Request()
         req.parameters = [PMsg(name='start', value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True))]
-        fut = cli.call_async(req)
-        t0 = time.monotonic()
-        while not fut.done() and time.monotonic() - t0 < 10.0:
-            time.sleep(0.01)
-        return fut.done() and fut.result() is not None and fut.result().results[0].successful
+        res = _call(cli, req, 10.0)
+        return res is not None and res.results[0].successful
 
     def _monitor(self) -> int:
         end_ns = int(round(self.sc.duration * 1e9))
