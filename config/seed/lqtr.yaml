@@ -102,6 +102,10 @@
         enabled: false
         I_sat: 60.0      # A, where the torque constant would start to fall (unused while disabled)
         slope: 0.5       # torque per ampere above I_sat, share of K_t
+      brush_drop:
+        enabled: false
+        V_b: 2.0         # V, a typical carbon-brush contact drop (unused while disabled)
+        I_knee: 1.0      # A, where the drop reaches V_b (linear below)
     design:
       kf: 0.0625         # V/A, A: kf
     sim:

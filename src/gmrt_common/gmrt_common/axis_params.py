@@ -186,6 +186,13 @@ class TorqueSaturation:
 
 
 @dataclasses.dataclass(frozen=True)
+class BrushDrop:
+    enabled: bool = param('', doc='voltage drop at the motor brushes: V_b min(|I| / I_knee, 1) against the current')
+    V_b: float = param('V', 0.0, 100.0, 'brush contact drop at currents above I_knee (both brushes)')
+    I_knee: float = param('A', 0.01, 100.0, 'armature current where the drop reaches V_b (linear below it)')
+
+
+@dataclasses.dataclass(frozen=True)
 class EffectsParams:
     """Effects the ideal linear model leaves out: each switchable and parameterised."""
 
@@ -197,6 +204,7 @@ class EffectsParams:
     quantization: Quantization
     delay: Delay
     torque_saturation: TorqueSaturation
+    brush_drop: BrushDrop
 
 
 @dataclasses.dataclass(frozen=True)

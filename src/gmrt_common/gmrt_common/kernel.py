@@ -46,7 +46,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ['advance', 'Config', 'HAVE_NUMBA', 'MAX_CHANNELS']
 
-MAX_CHANNELS = 3
+MAX_CHANNELS = 4
 # cfg (float64): counts, then per-channel values
 N_FRIC, N_CLAMP, N_SAT, N_BL = range(4)
 F_TC, F_TS = 4, 4 + MAX_CHANNELS                      # friction T_c[c], T_s[c]

@@ -803,6 +803,36 @@ class Quantization(Candidate):
         return None
 
 
+class DacResolution(Candidate):
+    """The DAC's resolution read off the recorded applied demand (:mod:`.dac`), not fitted: a demand replay
+    is driven by the coarse values themselves. Not in :func:`library`: the doctor reads it as a fact of the
+    recording."""
+
+    def __init__(self):
+        super().__init__('quantization', 'dac', "servo computer's DAC (read off the recorded demand)",
+                         'a DAC coarser than configured: the applied demand sits on a coarser lattice',
+                         'a recorded applied demand with several distinct levels',
+                         (Param('dac_bits', 4, 16, 'int', 'bit'),), method='grid')
+
+    def nominal(self, p):
+        return {'dac_bits': p.effects.quantization.dac_bits}
+
+    def grid(self, p):
+        return []
+
+    def report(self, p, v):
+        return {'dac_bits': int(v['dac_bits']), 'lsb_V': float(v['lsb_V']), 'levels': int(v['levels'])}
+
+    def units(self):
+        return {'dac_bits': 'bit', 'lsb_V': 'V', 'levels': 'distinct levels recorded'}
+
+    def changes(self, pc, pf, v):
+        return {'effects.quantization.enabled': True, 'effects.quantization.dac_bits': int(v['dac_bits'])}
+
+    def magnitude(self, p, v):
+        return float(v['lsb_V'])
+
+
 # ================================================================ delay
 class _Delay(Candidate):
     at = 'demand'
@@ -987,6 +1017,69 @@ class MotorResistance(Deviation):
         # a multi-resolution search around the two best points, not gradients
         self.method = 'zoom'
         self.beam = 2
+
+
+class BrushDrop(Candidate):
+    """Carbon brushes on the commutator: a contact drop that hardly grows with the current, V_b above
+    I_knee and a resistance V_b / I_knee below it (piecewise linear; a smooth contact curve is fitted by
+    its plateau and its knee). The current loop's integrator supplies the drop at any steady current;
+    what shows is each current reversal, where the loop has to swing 2 V_b through the knee, and the
+    resistance a constant-R_m model would see, larger at small currents."""
+
+    def __init__(self):
+        super().__init__('motor_resistance', 'brush_drop', 'brush contacts (armature circuit)',
+                         'a brush contact drop V_b min(|I| / I_knee, 1) against the armature current',
+                         'current reversals (any test that changes the current\'s sign)',
+                         (Param('V_b', 0.2, 20.0, 'log', 'V'), Param('I_knee', 0.1, 10.0, 'log', 'A')))
+
+    def nominal(self, p):
+        bd = p.effects.brush_drop
+        return {'V_b': bd.V_b if bd.enabled else 0.0, 'I_knee': bd.I_knee}
+
+    def grid(self, p):
+        return [{'V_b': v, 'I_knee': i} for v in (1.0, 2.5, 5.0, 9.0) for i in (0.4, 1.2, 3.5)]
+
+    def _keys(self, v):
+        return {'effects.brush_drop.enabled': float(v['V_b']) > 0.0, 'effects.brush_drop.V_b': float(v['V_b']),
+                'effects.brush_drop.I_knee': float(v['I_knee'])}
+
+    def apply(self, p, v):
+        return replace(p, self._keys(v))
+
+    def changes(self, pc, pf, v):
+        return self._keys(v)
+
+    def report(self, p, v):
+        return {'V_b': float(v['V_b']), 'I_knee': float(v['I_knee']), 'R_b': float(v['V_b'] / v['I_knee'])}
+
+    def report_run(self, p, v, pred):
+        """The resistance a constant-R_m model would see over the fitted run: R_m plus the least-squares
+        resistance of the drop, sum(V_br(I) I) / sum(I^2)."""
+        i = _run_current(pred)
+        if i is None or not np.sum(i * i) > 0:
+            return {}
+        drop = v['V_b'] * np.minimum(i / v['I_knee'], 1.0)
+        return {'R_m': float(p.motor.R_m + np.sum(drop * i) / np.sum(i * i))}
+
+    def units(self):
+        return {'V_b': 'V', 'I_knee': 'A', 'R_b': 'ohm (below the knee)',
+                'R_m': 'ohm (the constant resistance that drops the same over the test)'}
+
+    def primary(self, p, v):
+        return ['V_b']
+
+    def magnitude(self, p, v):
+        return float(v['V_b'])
+
+    def material(self, p, v):
+        if v['V_b'] < 0.5:
+            return f'a brush drop of {v["V_b"]:.2f} V is within what a model of R_m alone absorbs'
+        return None
+
+    def plausible(self, p, v):
+        if v['V_b'] > 15.0:
+            return f'a brush drop of {v["V_b"]:.1f} V: contacts that bad arc and burn'
+        return None
 
 
 class TorqueConstant(Deviation):
@@ -1228,7 +1321,7 @@ def library() -> list[Candidate]:
             CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), ArmatureLimit(), AmplifierVoltage(), Quantization(),
             DemandDelay(), TachoDelay(), CommandDelay(),
             LoadInertia(), MotorInertia(), StructureStiffness(), GearboxStiffness(),
-            MotorResistance(), TorqueConstant(), Flux(), TorqueSaturation(),
+            MotorResistance(), BrushDrop(), TorqueConstant(), Flux(), TorqueSaturation(),
             TachoChannel(), TachoLoop(), TachoOffsetChannel(), TachoOffsetLoop(), CurrentChannel(), CurrentSenseLoop()]
 
 

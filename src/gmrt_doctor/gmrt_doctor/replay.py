@@ -72,11 +72,13 @@ def _model_key(p: AxisParams):
         if drop:
             g = dataclasses.replace(g, **{k: 0.0 for k in drop})
         groups.append(g)
-    shape = structure(p)                  # (inner limit, armature limiter, torque saturation, loop delay)
-    _, armature, kt, _ = shape
+    shape = structure(p)     # (inner limit, armature limiter, torque saturation, loop delay, brush drop)
+    _, armature, kt, _, brush = shape
     # the values of the effects that enter the mode matrices (affine: see _EFFECT_AFFINE)
+    bd = p.effects.brush_drop
     groups.append((p.effects.current_saturation.armature_gain if armature else None,
-                   p.effects.torque_saturation.slope if kt else None))
+                   p.effects.torque_saturation.slope if kt else None,
+                   bd.V_b / bd.I_knee if brush else None))
     return tuple(groups) + shape
 
 
@@ -90,9 +92,11 @@ AFFINE = {'motor.R_m': 'lin', 'motor.K_t': 'lin', 'mechanics.J_uc': 'inv', 'mech
 _GROUPS = ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim')
 #: effect values in the mode matrices, affine too (the armature limiter's gain, the torque saturation's
 #: slope), and the pairs whose product enters them (a model moving both is built in full)
-_EFFECT_AFFINE = ('effects.current_saturation.armature_gain', 'effects.torque_saturation.slope')
+_EFFECT_AFFINE = ('effects.current_saturation.armature_gain', 'effects.torque_saturation.slope',
+                  'effects.brush_drop.V_b')
 AFFINE.update({k: 'lin' for k in _EFFECT_AFFINE})
-_CROSS = ({'motor.K_t', 'effects.torque_saturation.slope'},)
+AFFINE['effects.brush_drop.I_knee'] = 'inv'       # the brushes' resistance below the knee is V_b / I_knee
+_CROSS = ({'motor.K_t', 'effects.torque_saturation.slope'}, {'effects.brush_drop.V_b', 'effects.brush_drop.I_knee'})
 
 
 def _get(p: AxisParams, key: str) -> float:
@@ -117,7 +121,7 @@ class _Family:
         self.p0 = model0.p
         self.h = model0.h
         self.dirs: dict = {}
-        self.shape = _model_key(self.p0)[-4:]
+        self.shape = _model_key(self.p0)[-5:]
 
     def _value(self, p: AxisParams, key: str) -> float:
         return _get(p, key)
@@ -152,7 +156,7 @@ class _Family:
 
     def model(self, p: AxisParams) -> AnalogModel | None:
         """The analog model of `p`, or None when `p` is not an affine neighbour of the base."""
-        if p.sim != self.p0.sim or _model_key(p)[-4:] != self.shape:
+        if p.sim != self.p0.sim or _model_key(p)[-5:] != self.shape:
             return None
         if (p.current_loop.amp_lag > 0.0) != (self.p0.current_loop.amp_lag > 0.0):
             return None                       # the amplifier lag adds a state
@@ -170,8 +174,8 @@ class _Family:
                     if key not in AFFINE:
                         return None
                     changes[key] = (va, vb)
-        _, arm, kt, _ = self.shape
-        for key, on in zip(_EFFECT_AFFINE, (arm, kt)):
+        _, arm, kt, _, brush = self.shape
+        for key, on in zip(_EFFECT_AFFINE + ('effects.brush_drop.I_knee',), (arm, kt, brush, brush)):
             va, vb = _get(self.p0, key), _get(p, key)
             if on and va != vb:
                 changes[key] = (va, vb)
@@ -196,7 +200,7 @@ class _Family:
 
 def _structure(p: AxisParams):
     """Models of one structure share a family (same states, inputs and modes)."""
-    return _model_key(p)[-4:] + (p.current_loop.amp_lag > 0.0, p.sim)
+    return _model_key(p)[-5:] + (p.current_loop.amp_lag > 0.0, p.sim)
 
 
 class SimCache:

@@ -13,6 +13,9 @@ assembly is linear in each *mode* of its piecewise-linear elements:
   and a channel on the armature current when the motor's torque constant
             saturates (``effects.torque_saturation``: above I_sat the torque
             rises by ``slope`` K_t per ampere)
+  and a channel on the brush drop (``effects.brush_drop``): below I_knee
+            the brushes are a resistance V_b / I_knee, above it a constant
+            drop +-V_b between the amplifier's output E_a and the armature
 * saturated the amplifier output E_a sits on +-E_max, v5 held (one per motor)
 * gap       the pinion is inside the backlash dead band (one per mesh)
 
@@ -112,10 +115,16 @@ def _loop_delay(p: AxisParams) -> str | None:
     return d.at if d.enabled and d.seconds > 0.0 and d.at in ('tacho', 'current_command') else None
 
 
-def structure(p: AxisParams) -> tuple[bool, bool, bool, str | None]:
+def _brush_drop(p: AxisParams) -> bool:
+    bd = p.effects.brush_drop
+    return bool(bd.enabled and bd.V_b > 0.0)
+
+
+def structure(p: AxisParams) -> tuple[bool, bool, bool, str | None, bool]:
     """What of `p` changes the analog model's structure: a current limit inside the MCC card, the
-    armature limiter, the torque saturation, the place of a delay inside the loop (or None)."""
-    return _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p)
+    armature limiter, the torque saturation, the place of a delay inside the loop (or None), the
+    brush drop."""
+    return _inner_limit(p), _armature_limit(p), _torque_saturation(p), _loop_delay(p), _brush_drop(p)
 
 
 def topology(p: AxisParams) -> Topology:
@@ -124,20 +133,22 @@ def topology(p: AxisParams) -> Topology:
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
         if any(structure(p)):
             raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
-                             "the demand only (effects.current_saturation.at: command, effects.delay.at: demand)")
+                             "the demand only (effects.current_saturation.at: command, effects.delay.at: demand), "
+                             "a constant torque constant and no brush drop")
         return PAIR
-    inner, arm, kt, dl = structure(p)
-    if not inner and not arm and not kt and not dl:
+    inner, arm, kt, dl, br = structure(p)
+    if not inner and not arm and not kt and not dl and not br:
         return EQUIVALENT
     inputs = INPUTS + (('V_ref_hold',) if inner else ()) + (('I_a_hold',) if arm else ()) + \
-        (('I_kt_hold',) if kt else ()) + (('V_fb',) if dl else ())
+        (('I_kt_hold',) if kt else ()) + (('V_fb',) if dl else ()) + (('V_br_hold',) if br else ())
     outputs = OUTPUTS + (('V_ref_free',) if inner else ()) + (('I_a_free',) if arm else ()) + \
-        (('I_kt_free',) if kt else ())
+        (('I_kt_free',) if kt else ()) + (('V_br_free',) if br else ())
     clamp = EQUIVALENT.clamp + ((('V_ref_free', 'V_ref_hold'),) if inner else ()) + \
-        ((('I_a_free', 'I_a_hold'),) if arm else ()) + ((('I_kt_free', 'I_kt_hold'),) if kt else ())
+        ((('I_a_free', 'I_a_hold'),) if arm else ()) + ((('I_kt_free', 'I_kt_hold'),) if kt else ()) + \
+        ((('V_br_free', 'V_br_hold'),) if br else ())
     fb = None if not dl else (('V_tacho', 'V_fb') if dl == 'tacho' else ('V_cmd', 'V_fb'))
     name = 'equivalent' + ('+inner_limit' if inner else '') + ('+armature_limit' if arm else '') + \
-        ('+torque_saturation' if kt else '') + (f'+{dl}_delay' if dl else '')
+        ('+torque_saturation' if kt else '') + (f'+{dl}_delay' if dl else '') + ('+brush_drop' if br else '')
     return Topology(name, inputs, outputs, clamp=clamp, sat=EQUIVALENT.sat, backlash=EQUIVALENT.backlash,
                     friction=EQUIVALENT.friction, feedback=fb)
 
@@ -158,7 +169,7 @@ def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.Sta
 
 
 def _equivalent(p, clamped, saturated, gap, open_tacho):
-    inner, arm, kt, dl = structure(p)
+    inner, arm, kt, dl, br = structure(p)
     if p.sim.load == 'antenna':
         mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
         theta = 'theta_c'
@@ -191,7 +202,17 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
         # inputs: tau_lin (= K_t I_a), I_a, I_kt_hold
         blocks_kt = ct.ss([], [], [], D, inputs=['tau_lin', 'I_a', 'I_kt_hold'], outputs=['tau_m', 'I_kt_free'],
                           name='torque_saturation')
-    blocks = [mech, arm_blk, card, _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')]
+    if br:
+        # the brushes between the amplifier (E_a) and the armature: a resistance R_b = V_b / I_knee
+        # below the knee, a constant drop +-V_b (the hold input) above it; V_br_free = R_b I_a
+        R_b = p.effects.brush_drop.V_b / p.effects.brush_drop.I_knee
+        D = np.array([[1.0, 0.0, -1.0], [0.0, R_b, 0.0]]) if clamped[-1] else \
+            np.array([[1.0, -R_b, 0.0], [0.0, R_b, 0.0]])
+        brushes = ct.ss([], [], [], D, inputs=['E_a', 'I_a', 'V_br_hold'], outputs=['E_arm', 'V_br_free'],
+                        name='brushes')
+        arm_blk = _relabel(arm_blk, inputs=['E_arm', 'omega_m'])
+    blocks = [mech, arm_blk, card, _tacho(p.motor.k_tacho, 'omega_m', 'V_tacho', 'tacho')] + \
+        ([brushes] if br else [])
     if kt:
         blocks.append(blocks_kt)
     ref = 'V_fb' if dl == 'current_command' else 'V_cmd'        # what reaches the MCC card
@@ -215,6 +236,7 @@ def _equivalent(p, clamped, saturated, gap, open_tacho):
     outlist += ['V_ref_free'] if inner else []
     outlist += ['I_a_free'] if arm else []
     outlist += ['I_kt_free'] if kt else []
+    outlist += ['V_br_free'] if br else []
     return blocks, inputs, outlist, list(top.outputs)
 
 

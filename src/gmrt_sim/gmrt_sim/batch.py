@@ -115,7 +115,8 @@ class Simulator:
         dcg = dc_gain(p.current_loop)
         for k, (out, inp) in enumerate(top.clamp):
             lim = v_ref_limit(p) if out == 'V_ref_free' else cs.I_max if out == 'I_a_free' else \
-                e.torque_saturation.I_sat if out == 'I_kt_free' else v_cmd_limit(p)
+                e.torque_saturation.I_sat if out == 'I_kt_free' else e.brush_drop.V_b if out == 'V_br_free' else \
+                v_cmd_limit(p)
             kw = {}
             if cs.enabled and out == limit_out and (cs.foldback > 0.0 or cs.soft):
                 # the current limit's own shape (a speed foldback, a soft knee), in command volts

@@ -262,6 +262,31 @@ def test_torque_saturation_bends_the_torque_above_i_sat(azimuth):
     assert np.max(i1) > np.max(i0) + 1.0 or np.percentile(i1, 95) > np.percentile(i0, 95) + 1.0
 
 
+def test_brush_drop_is_a_resistance_below_its_knee_and_a_constant_drop_above(azimuth):
+    """effects.brush_drop between the amplifier and the armature: below I_knee exactly a resistance
+    V_b / I_knee in series with R_m; above it a constant V_b against the current, which the MCC PI's
+    integrator supplies: the steady current is the nominal one and only E_a carries the drop."""
+    br = {'effects.brush_drop.enabled': True}
+    # (1) a knee above every current of the run: the same run as R_m + 1 ohm
+    r_lin = _composite_run(replace(azimuth, {**br, 'effects.brush_drop.V_b': 100.0,
+                                             'effects.brush_drop.I_knee': 100.0}))
+    r_res = _composite_run(replace(azimuth, {'motor.R_m': azimuth.motor.R_m + 1.0}))
+    for name in ('I_a', 'E_a', 'V_cmd', 'V_tacho'):
+        np.testing.assert_allclose(r_lin.signal(name), r_res.signal(name), atol=1e-8, rtol=1e-9)
+    # (2) a knee far below: at the end of each step's plateau the armature equation leaves V_b sign(I)
+    V_b = 4.0
+    r0 = _composite_run(azimuth)
+    r1 = _composite_run(replace(azimuth, {**br, 'effects.brush_drop.V_b': V_b, 'effects.brush_drop.I_knee': 0.01}))
+    m = azimuth.motor
+    for t in (3.9, 11.9):
+        k = int(round(t / 0.002))
+        i, e, w = r1.signal('I_a')[k], r1.signal('E_a')[k], r1.signal('omega_m')[k]
+        assert abs(i) > 0.1
+        assert e - m.R_m * i - m.K_b * w == pytest.approx(V_b * np.sign(i), abs=0.02)
+        assert i == pytest.approx(r0.signal('I_a')[k], abs=0.02)
+        assert r1.signal('V_tacho')[k] == pytest.approx(r0.signal('V_tacho')[k], abs=1e-3)
+
+
 def test_delay_in_the_tacho_feedback_is_inside_the_loop(azimuth):
     """A 40 ms delay on the demand shifts the response; in the tacho feedback it reshapes it (less damping)."""
     d = {'effects.delay.enabled': True, 'effects.delay.seconds': 0.04}

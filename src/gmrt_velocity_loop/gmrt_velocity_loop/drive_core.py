@@ -78,6 +78,9 @@ class DriveCore:
         if e.torque_saturation.enabled and e.torque_saturation.slope < 1.0:
             raise ValueError("effects.torque_saturation.enabled: the graph's drive has a constant torque constant; "
                              "the batch simulator and the doctor model its saturation (set enabled: false)")
+        if e.brush_drop.enabled and e.brush_drop.V_b > 0.0:
+            raise ValueError("effects.brush_drop.enabled: the graph's drive has no brush drop in its armature "
+                             "circuit; the batch simulator and the doctor model it (set enabled: false)")
         if e.delay.enabled and e.delay.at != 'demand':
             raise ValueError(f"effects.delay.at = {e.delay.at!r}: the graph's drive delays the velocity demand only "
                              "(at: demand); the batch simulator and the doctor model the other places")
