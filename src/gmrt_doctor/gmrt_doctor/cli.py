@@ -100,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f'  {h.key:40s} held-out gain {100 * h.gain:6.2f} %  NRMSE {h.heldout_nrmse_before:.4g} -> '
                   f'{h.heldout_nrmse_after:.4g}  ({flag})  {_params(h.params, h.sd)}')
         for e in d.effects:
-            what = (f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}'
+            what = ('read off the recording' if e.hypothesis.status == 'read' else
+                    f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}'
                     if d.remainder.get('small') else f'explains {100 * e.share:.0f} % of the mismatch')
             print(f'effect: {e.hypothesis.effect} ({e.hypothesis.form}, at {e.hypothesis.acts_at}): '
                   f'{_params(e.params, e.sd)}; {what}')

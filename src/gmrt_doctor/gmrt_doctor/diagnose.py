@@ -32,7 +32,8 @@ import numpy as np
 
 from gmrt_common.axis_params import AxisParams
 
-from .effects import Candidate, library
+from .dac import describe as describe_dac, read_dac
+from .effects import Candidate, DacResolution, library
 from .fit import FitResult, fit_candidate, probe_candidate
 from .locate import locate, mains_lines, noise_floors
 from .objective import Objective, Split
@@ -274,6 +275,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     nuisance['skew_s'] = skews
     tick(0.97, 'what remains')
     verdict, remainder = _verdict(rec, obj, nominal, final, effects, located, excess0)
+    verdict = _read_dac(rec, p, verdict, effects, remainder)
     tick(1.0, 'done')
     return Diagnosis(verdict=verdict, located=located, hypotheses=hyps, recording=rec, config=config,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
@@ -382,6 +384,31 @@ def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, 
         remainder['note'] = (f'{100 * share:.0f} % of the mismatch explained; '
                              f'{", ".join(rem["mismatched_signals"])} still above the noise floor')
     return effects[0].hypothesis.effect, remainder
+
+
+def _read_dac(rec, p: AxisParams, verdict: str, effects: list, remainder: dict) -> str:
+    """A DAC coarser than configured, read off the recorded applied demand (:mod:`.dac`): added to the
+    effects (first when nothing else was found); the verdict it leaves."""
+    q = p.effects.quantization
+    if rec.loop != 'position' or not rec.meta.get('demand_replay') or not q.enabled:
+        return verdict
+    found = read_dac(rec.demand, p.position_loop.dac_range, q.dac_bits)
+    if found is None:
+        return verdict
+    line = describe_dac(found)
+    h = Hypothesis(effect='quantization', form='dac', acts_at="servo computer's DAC (read off the recorded demand)",
+                   status='read', params={k: found[k] for k in ('dac_bits', 'lsb_V', 'levels')},
+                   sd={'dac_bits': 0.0}, units=DacResolution().units(), k=0, nrmse_before=math.nan,
+                   nrmse_after=math.nan, heldout_nrmse_before=math.nan, heldout_nrmse_after=math.nan, score=0.0,
+                   gain=0.0, t_stat=math.nan, z=math.inf, p_value=2.0 ** -found['evidence_bits'], significant=True,
+                   identifiable=True, notes=[line])
+    effects.append(Effect(hypothesis=h, candidate=DacResolution(), values=dict(found), params=dict(h.params),
+                          sd=dict(h.sd), share=0.0))
+    remainder['read'] = line
+    if verdict == 'none':
+        remainder['note'] = 'every signal of the nominal model is at its noise floor; ' + line
+        return 'quantization'
+    return verdict
 
 
 # ------------------------------------------------------------------ fitting many candidates

@@ -108,6 +108,10 @@ def model_changes(d: Diagnosis) -> tuple[dict, dict]:
             if k.endswith('.enabled') or k.endswith('.at'):
                 comments[k] = (f'set by gmrt doctor: {h.effect} ({h.form}, at {h.acts_at}) explains '
                                f'{100 * e.share:.0f} % of the mismatch in {src}')
+            if h.status == 'read':
+                comments[k] = (f'read by gmrt doctor off the recorded applied demand of {src}: '
+                               f'{e.params.get("levels")} levels on a {e.params.get("dac_bits")}-bit lattice')
+
     cb = d.config.effects.current_loop_bandwidth
     if cb.enabled and any(k.startswith(('current_loop.', 'motor.L_a')) for k in ch):
         from .replay import resolve
@@ -341,7 +345,8 @@ def _verdict_box(d: Diagnosis) -> str:
                 'floor: there is nothing to explain.</p>')
     eff = ''.join(f'<li><b>{html.escape(e.hypothesis.effect)}</b> ({html.escape(e.hypothesis.form)}, at '
                   f'{html.escape(e.hypothesis.acts_at)}): {_param_text(e)}; ' +
-                  (f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}' if rem.get('small')
+                  (html.escape(e.hypothesis.notes[0]) if e.hypothesis.status == 'read' else
+                   f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}' if rem.get('small')
                    else f'explains {100 * e.share:.0f} % of the mismatch') + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
                                       if e.hypothesis.alternative_forms else '') +
                   (f'; not distinguishable from {", ".join(e.hypothesis.indistinguishable)}'
@@ -362,6 +367,9 @@ def _verdict_box(d: Diagnosis) -> str:
         return (f'<p class="v warn">Verdict: <b>{html.escape(d.verdict)}</b> (<b>small</b>): '
                 f'{html.escape(rem.get("note", ""))}. Its effect on the recording is within the noise, so '
                 f'check it on a recording that excites it more.<ul>{eff}</ul></p>')
+    if all(e.hypothesis.status == 'read' for e in d.effects) and not rem.get('mismatched_signals'):
+        return (f'<p class="v">Verdict: <b>{html.escape(d.verdict)}</b>, read off the recording (every signal '
+                f'of the nominal model is at its noise floor):<ul>{eff}</ul></p>')
     cls = 'v' if d.confident else 'v warn'
     note = '' if d.confident else ' <b>(with a remainder: see below)</b>'
     return (f'<p class="{cls}">Verdict: <b>{html.escape(d.verdict)}</b>{note}. {100 * share:.0f} % of the '

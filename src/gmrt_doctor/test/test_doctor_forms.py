@@ -92,6 +92,49 @@ def test_armature_current_limiter_is_named_in_its_own_form(azimuth):
     assert i.max() == pytest.approx(it.max(), rel=0.01)
 
 
+def test_a_brush_drop_is_named_in_its_own_form(tmp_path, azimuth):
+    """Independent truth (gmrt_truth, bench plan case 67, seed 0): a brush contact drop of 5.8 V in the
+    truth's own shape (V_b tanh(I / 1.1 A)) on a PRBS; the current loop hides it at any steady current, the
+    reversals show it. Named motor_resistance in its brush_drop form, the plateau within 10 % (a smooth
+    knee fitted by a piecewise-linear one), not a constant change of R_m."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c = draw_bench(110, 0)[67]
+    assert c.effects[0]['form'] == 'brush_drop'
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('motor_resistance', 'delay/demand'),
+                 jobs=2, max_effects=1)
+    assert d.verdict == 'motor_resistance', [(h.key, h.z, h.notes) for h in d.hypotheses[:3]]
+    e = d.effects[0]
+    assert e.hypothesis.form == 'brush_drop'
+    assert e.params['V_b'] == pytest.approx(c.effects[0]['params']['V_brush'], rel=0.10)
+
+
+def test_a_coarse_dac_is_read_off_the_recorded_demand(tmp_path, azimuth):
+    """Independent truth (bench plan case 52, seed 0): an 8-bit DAC where 12 bits are configured, on a
+    position ramp. The recording carries its applied demand, which drives the replay, so no fit can see
+    the DAC; the demand's two levels 16 codes apart say it (gmrt_doctor.dac)."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.report import model_changes
+    c = draw_bench(110, 0)[52]
+    assert c.effects[0]['form'] == 'dac_coarse'
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('delay/demand'), jobs=2, max_effects=1)
+    assert d.verdict == 'quantization'
+    e = d.effects[-1]
+    assert (e.hypothesis.form, e.params['dac_bits']) == ('dac', c.effects[0]['params']['dac_bits'])
+    assert 'DAC of 8 bits' in d.remainder['note']
+    ch, _ = model_changes(d)
+    assert ch['effects.quantization.dac_bits'] == 8
+
+
 def test_torque_constant_saturation_is_not_a_current_limit(azimuth):
     """The torque per ampere falling above I_sat: the loop asks more current, I_a shows no clamp; named
     torque_constant in its saturation form, not a soft current limit."""
