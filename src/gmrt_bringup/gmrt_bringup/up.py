@@ -725,6 +725,7 @@ class GraphLaunch:
         the run's first inputs, and a node paced by a reader not yet matched held the lockstep up past
         `input_timeout`. False only when a node died or a stop was requested; a barrier still open after
         MATCH_TIMEOUT is printed and the run starts (its own checks then name what was lost)."""
+        from gmrt_common.ros_node import short_endpoints
         from gmrt_msgs.srv import EndpointMatches
         clients = {n: node.create_client(EndpointMatches, f'/{n}/endpoint_matches') for n in names}
         deadline = time.monotonic() + MATCH_TIMEOUT
@@ -738,10 +739,7 @@ class GraphLaunch:
                     if res is None:
                         short.append(f'{n}: no answer')
                         continue
-                    for topic, is_pub, got in zip(res.topics, res.is_publisher, res.matched):
-                        peers = node.count_subscribers(topic) if is_pub else node.count_publishers(topic)
-                        if got < peers:
-                            short.append(f'{n} {"publisher" if is_pub else "subscription"} {topic}: {got} of {peers}')
+                    short += short_endpoints(n, res, node)
                 if not short:
                     return True
                 if time.monotonic() > deadline:

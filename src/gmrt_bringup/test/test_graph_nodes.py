@@ -18,7 +18,8 @@ from gmrt_bringup.bag import MSG_TYPES
 from gmrt_bringup.replay import compare_results, recorded_inputs
 from gmrt_bringup.up import make_inprocess, node_specs
 from gmrt_common.graph import TOPICS
-from gmrt_common.ros_node import CLOCK_SUB_QOS, EVENTS_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, stamp, stamp_ns
+from gmrt_common.ros_node import (CLOCK_SUB_QOS, EVENTS_QOS, LOCKSTEP_QOS, STATUS_QOS, ConfigError, short_endpoints,
+                                  stamp, stamp_ns)
 from gmrt_msgs.msg import Event, AppliedDemand, Demand, DriveCurrent, Measurement, Status
 from gmrt_sim.graph_runner import GraphRunner, graph_rates
 from gmrt_sim.graph_scenario import load_scenario
@@ -88,14 +89,8 @@ def _unmatched(nodes, viewer) -> list[str]:
     """The endpoints whose middleware-matched peers fall short of what the ROS graph shows (seen by
     `viewer`), from each node's ~/endpoint_matches answer."""
     from gmrt_msgs.srv import EndpointMatches
-    short = []
-    for n in nodes:
-        res = n._endpoint_matches(EndpointMatches.Request(), EndpointMatches.Response())
-        for topic, is_pub, got in zip(res.topics, res.is_publisher, res.matched):
-            peers = viewer.count_subscribers(topic) if is_pub else viewer.count_publishers(topic)
-            if got < peers:
-                short.append(f'{n.get_name()} {topic}')
-    return short
+    return [line for n in nodes for line in short_endpoints(
+        n.get_name(), n._endpoint_matches(EndpointMatches.Request(), EndpointMatches.Response()), viewer)]
 
 
 @pytest.fixture(scope='module')

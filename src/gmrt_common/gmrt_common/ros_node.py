@@ -30,7 +30,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_common.params import ParamError, params_from_flat
 from gmrt_common.schema import specs
 
-__all__ = ['GraphNode', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'LOCKSTEP_SUB_QOS', 'STATUS_QOS', 'EVENTS_QOS', 'PROGRESS_QOS',
+__all__ = ['GraphNode', 'short_endpoints', 'stamp', 'stamp_ns', 'LOCKSTEP_QOS', 'LOCKSTEP_SUB_QOS', 'STATUS_QOS', 'EVENTS_QOS', 'PROGRESS_QOS',
            'EVENTS_TOPIC', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'CLOCK_RECORD_QOS',
            'REALTIME_SUB_QOS', 'run_node', 'ConfigError',
            'graph_rates_param', 'float_array', 'spin_hot', 'HotSpinner']
@@ -100,6 +100,17 @@ def _lock_memory() -> bool:
         return libc.mlockall(1 | 2) == 0
     except OSError:
         return False
+
+
+def short_endpoints(name: str, answer, viewer) -> list[str]:
+    """The endpoints of node `name` whose middleware-matched peers (its ``~/endpoint_matches`` `answer`) fall
+    short of the peers the ROS graph shows to `viewer` (a node): the start-up barrier's one rule."""
+    short = []
+    for topic, is_pub, got in zip(answer.topics, answer.is_publisher, answer.matched):
+        peers = viewer.count_subscribers(topic) if is_pub else viewer.count_publishers(topic)
+        if got < peers:
+            short.append(f'{name} {"publisher" if is_pub else "subscription"} {topic}: {got} of {peers}')
+    return short
 
 
 def stamp(ns: int) -> Time:
