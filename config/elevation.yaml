@@ -89,6 +89,7 @@
         foldback: 0.0    # A/(rad/s), a constant limit (the seed gives one value)
         floor: 0.0       # A, no foldback
         soft: false      # a hard clamp
+        soft_knee: 0.0   # share of I_max where a soft limit's linear part ends (0: tanh from zero)
         armature_gain: 20.0  # V/A, the limiter's cut-back when at: armature (unused otherwise)
       speed_saturation:
         enabled: true

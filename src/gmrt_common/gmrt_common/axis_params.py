@@ -152,6 +152,8 @@ class CurrentSaturation:
                                                       '(a speed foldback; 0: a constant limit)')
     floor: float = param('A', 0.0, 1e4, 'the lowest the foldback takes the limit')
     soft: bool = param('', doc='a soft limit, I_max tanh(I / I_max), instead of a hard clamp')
+    soft_knee: float = param('', 0.0, 0.95, 'soft: linear up to k = soft_knee I_max, then k + (I_max - k) '
+                                            'tanh((I - k) / (I_max - k)); 0: tanh from zero')
     armature_gain: float = param('V/A', 0.0, 1e4, 'at: armature: amplifier volts cut back per ampere of armature '
                                                   'current above I_max (the limiter\'s stiffness)')
 

@@ -58,7 +58,8 @@ N_DL, DL_STEPS = F_WS + MAX_CHANNELS, F_WS + MAX_CHANNELS + 1   # delayed feedba
 CL_FOLD = DL_STEPS + 1                                # clamp foldback (V per rad/s)[c]
 CL_FLOOR = CL_FOLD + MAX_CHANNELS                     # clamp floor (V)[c]
 CL_SOFT = CL_FLOOR + MAX_CHANNELS                     # clamp soft (tanh) flag[c]
-CFG_SIZE = CL_SOFT + MAX_CHANNELS
+CL_KNEE = CL_SOFT + MAX_CHANNELS                      # soft clamp: linear up to this share of the level[c]
+CFG_SIZE = CL_KNEE + MAX_CHANNELS
 # idx (int64): per-channel state / output-row / input-column indices
 I_OMEGA, U_TAU_F = 0, MAX_CHANNELS
 O_VFREE, U_VHOLD = 2 * MAX_CHANNELS, 3 * MAX_CHANNELS
@@ -109,9 +110,12 @@ class Config:
         self.fbpos[0] = 0
 
     def clamp(self, lim: float, o_vcmd_free: int, u_vhold: int, fold: float = 0.0, floor: float = 0.0,
-              i_omega: int = -1, soft: bool = False) -> 'Config':
+              i_omega: int = -1, soft: bool = False, knee: float = 0.0) -> 'Config':
         """A clamp of output row `o_vcmd_free` at +-`lim` through hold input `u_vhold`; with `fold` > 0 the
-        level is max(`floor`, lim - fold |x[i_omega]|); `soft`: lim tanh(v / lim) instead of a hard clamp."""
+        level is max(`floor`, lim - fold |x[i_omega]|); `soft`: lim tanh(v / lim) instead of a hard clamp,
+        or with `knee` (0-0.95) linear up to k = knee lim, then k + (lim - k) tanh((|v| - k) / (lim - k))."""
+        if not 0.0 <= knee <= 0.95:
+            raise ValueError(f'a soft clamp\'s knee is a share of its level in [0, 0.95], got {knee}')
         c = self._next(N_CLAMP)
         self.cfg[CL_LIM + c] = lim
         self.idx[O_VFREE + c], self.idx[U_VHOLD + c] = o_vcmd_free, u_vhold
@@ -121,6 +125,7 @@ class Config:
             self.cfg[CL_FOLD + c], self.cfg[CL_FLOOR + c] = fold, floor
         self.idx[I_CL_OMEGA + c] = i_omega
         self.cfg[CL_SOFT + c] = 1.0 if soft else 0.0
+        self.cfg[CL_KNEE + c] = knee if soft else 0.0
         return self
 
     def saturation(self, v5_lim: float, i_v5: int, o_dv5: int) -> 'Config':
@@ -161,7 +166,8 @@ def _clamp_level(c, x, cfg, idx):
         if lim < cfg[CL_FLOOR + c]:
             lim = cfg[CL_FLOOR + c]
     if cfg[CL_SOFT + c] > 0.0:
-        return 0.25 * lim, lim
+        knee = cfg[CL_KNEE + c]
+        return (knee * lim if knee > 0.0 else 0.25 * lim), lim
     return lim, lim
 
 
@@ -169,7 +175,10 @@ def _clamp_level(c, x, cfg, idx):
 def _clamp_hold(c, vfree, lim, cfg):
     """The hold input (the clamped value) of clamp channel c for the free value vfree."""
     if cfg[CL_SOFT + c] > 0.0:
-        return lim * np.tanh(vfree / lim)
+        k = cfg[CL_KNEE + c] * lim
+        a = abs(vfree)
+        held = k + (lim - k) * np.tanh((a - k) / (lim - k))
+        return held if vfree > 0.0 else -held
     return lim if vfree > 0.0 else -lim
 
 

@@ -621,13 +621,44 @@ class SoftLimit(InnerLimit):
     soft = True
 
     def __init__(self):
-        super().__init__('soft', 'a soft current limit, I_max tanh(I / I_max), inside the MCC card')
+        super().__init__('soft', 'a soft current limit inside the MCC card: linear up to a knee k = knee I_max, '
+                         'then k + (I_max - k) tanh((I - k) / (I_max - k)) (knee 0: I_max tanh(I / I_max))',
+                         params=(Param('I_max', 5.0, 150.0, 'log', 'A'), Param('knee', 0.0, 0.9, 'lin', '')))
+
+    def nominal(self, p):
+        cs = p.effects.current_saturation
+        return {**super().nominal(p), 'knee': cs.soft_knee if cs.enabled and cs.soft else 0.0}
+
+    def grid(self, p):
+        return [{'I_max': v, 'knee': k} for v in (25.0, 40.0, 55.0, 70.0, 85.0) for k in (0.0, 0.5, 0.75)]
+
+    def _keys(self, v):
+        return {**super()._keys(v), 'effects.current_saturation.soft_knee': float(v.get('knee', 0.0))}
+
+    @staticmethod
+    def held(i, lim, knee):
+        """The current the limit lets through for a demanded current i (A), level lim, knee share."""
+        k = knee * lim
+        a = np.abs(i)
+        return np.where(a > k, k + (lim - k) * np.tanh((a - k) / (lim - k)), a)
+
+    def report_run(self, p, v, pred):
+        """The highest current the soft limit let through in the fitted run (what a recording shows)."""
+        a = pred.aux if pred is not None else {}
+        if 'V_cmd' not in a:
+            return {}
+        i_cmd = np.abs(a['V_cmd']) * dc_gain(p.current_loop)
+        knee = float(v.get('knee', 0.0))
+        on = i_cmd > (knee if knee > 0.0 else 0.25) * v['I_max']
+        return {'I_max': float(np.max(self.held(i_cmd[on], v['I_max'], knee)))} if on.any() else {}
 
     def report(self, p, v):
-        return {'I_max': float(v['I_max']), 'I_asymptote': float(v['I_max'])}
+        return {'I_max': float(v['I_max']), 'I_asymptote': float(v['I_max']),
+                'I_knee': float(v.get('knee', 0.0) * v['I_max'])}
 
     def units(self):
-        return {'I_max': 'A (highest current let through)', 'I_asymptote': 'A'}
+        return {'I_max': 'A (highest current let through)', 'I_asymptote': 'A', 'I_knee': 'A (linear below)',
+                'knee': 'share of I_asymptote'}
 
     def primary(self, p, v):
         return ['I_asymptote']
@@ -635,8 +666,9 @@ class SoftLimit(InnerLimit):
     def material(self, p, v):
         cs = p.effects.current_saturation
         lim = min(cs.I_max if cs.enabled else math.inf, self.ceiling(p))
-        if v['I_max'] > 2.0 * lim:
-            return f'a soft limit towards {v["I_max"]:.0f} A bends the current by under 8 % at {lim:.0f} A'
+        if float(self.held(lim, v['I_max'], float(v.get('knee', 0.0)))) > 0.92 * lim:
+            return (f'a soft limit towards {v["I_max"]:.0f} A bends the current by under 8 % at the '
+                    f'configured {lim:.0f} A')
         return None
 
 

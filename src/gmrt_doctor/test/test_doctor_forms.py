@@ -113,6 +113,26 @@ def test_a_brush_drop_is_named_in_its_own_form(tmp_path, azimuth):
     assert e.params['V_b'] == pytest.approx(c.effects[0]['params']['V_brush'], rel=0.10)
 
 
+def test_a_soft_limit_with_a_knee_is_not_a_torque_saturation(tmp_path, azimuth):
+    """Independent truth (bench plan case 101, seed 0): a soft current limit inside the MCC card, linear to
+    51 A, then tanh towards 70 A. The torque constant's saturation (also linear to a knee, then bent) fits
+    almost as well; the soft limit's knee and asymptote fit the truth's and it wins on held-out data."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c = draw_bench(110, 0)[101]
+    t = c.effects[0]['params']
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth,
+                 candidates=_lib('current_saturation/soft', 'torque_constant/saturation'), jobs=2, max_effects=1)
+    assert d.verdict == 'current_saturation', [(h.key, h.gain, h.notes) for h in d.hypotheses[:2]]
+    e = d.effects[0]
+    assert e.params['I_asymptote'] == pytest.approx(t['I_asymptote'], rel=0.03)
+    assert e.params['I_knee'] == pytest.approx(t['knee'] * t['I_asymptote'], rel=0.05)
+
+
 def test_a_coarse_dac_is_read_off_the_recorded_demand(tmp_path, azimuth):
     """Independent truth (bench plan case 52, seed 0): an 8-bit DAC where 12 bits are configured, on a
     position ramp. The recording carries its applied demand, which drives the replay, so no fit can see

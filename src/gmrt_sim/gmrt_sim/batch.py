@@ -122,7 +122,7 @@ class Simulator:
                 # the current limit's own shape (a speed foldback, a soft knee), in command volts
                 # (in amperes for the armature limiter, which compares the current itself)
                 per = 1.0 if out == 'I_a_free' else 1.0 / dcg
-                kw = dict(fold=cs.foldback * per, floor=cs.floor * per, soft=cs.soft,
+                kw = dict(fold=cs.foldback * per, floor=cs.floor * per, soft=cs.soft, knee=cs.soft_knee,
                           i_omega=m.state_index(top.friction[k if k < len(top.friction) else 0][0]))
             cfg.clamp(lim, m.output_index(out), m.input_index(inp), **kw)
         for state, out in top.sat:

@@ -262,6 +262,24 @@ def test_torque_saturation_bends_the_torque_above_i_sat(azimuth):
     assert np.max(i1) > np.max(i0) + 1.0 or np.percentile(i1, 95) > np.percentile(i0, 95) + 1.0
 
 
+def test_soft_current_limit_with_a_knee_is_linear_below_it(azimuth):
+    """effects.current_saturation.soft with soft_knee: the card's current reference passes unchanged up to
+    k = soft_knee I_max, then bends by tanh towards I_max; the run equals the unlimited one until the demanded
+    current first reaches the knee, and never exceeds the asymptote."""
+    from gmrt_velocity_loop.current_loop import dc_gain
+    lim = {'effects.current_saturation.I_max': 60.0, 'effects.current_saturation.at': 'current_loop',
+           'effects.current_saturation.soft': True, 'effects.current_saturation.soft_knee': 0.7}
+    r0 = _composite_run(replace(azimuth, {'effects.current_saturation.I_max': 500.0}))
+    r1 = _composite_run(replace(azimuth, lim))
+    i_dem0 = np.abs(r0.signal('V_cmd')) * dc_gain(azimuth.current_loop)
+    first = int(np.argmax(i_dem0 > 0.7 * 60.0))
+    assert first > 0
+    np.testing.assert_allclose(r1.signal('I_a')[:first], r0.signal('I_a')[:first], atol=1e-9)
+    i1 = np.abs(r1.signal('I_a'))
+    assert 0.7 * 60.0 < np.max(i1) < 60.0 + 2.0           # the loop's overshoot of the reference aside
+    assert np.max(i1) < np.max(np.abs(r0.signal('I_a'))) - 5.0
+
+
 def test_brush_drop_is_a_resistance_below_its_knee_and_a_constant_drop_above(azimuth):
     """effects.brush_drop between the amplifier and the armature: below I_knee exactly a resistance
     V_b / I_knee in series with R_m; above it a constant V_b against the current, which the MCC PI's
