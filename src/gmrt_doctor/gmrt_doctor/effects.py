@@ -422,6 +422,43 @@ class CurrentLoopGain(_CurrentLoop):
         return None
 
 
+class PiResistor(_CurrentLoop):
+    """The MCC PI's proportional resistor R22 (eq 2.4) off its Table 2.3 value: the PI's proportional gain
+    moves and its integral gain does not, unlike a loop-gain factor that scales both."""
+
+    def __init__(self):
+        super().__init__('current_loop_bandwidth', 'pi_resistor', 'MCC PI (proportional resistor R22)',
+                         'the MCC PI\'s proportional resistor R22 off its Table 2.3 value (a lower PI gain)',
+                         'current-command content near and above the velocity-loop bandwidth (steps, sweeps, PRBS)',
+                         (Param('R22', 0.03, 3.0, 'log', '1 (x configured)'),))
+
+    def nominal(self, p):
+        return {'R22': 1.0}
+
+    def grid(self, p):
+        return [{'R22': f} for f in (0.08, 0.15, 0.25, 0.4, 0.6, 0.8, 1.3, 2.0)]
+
+    def apply(self, p, v):
+        return replace(p, {'current_loop.R22': float(p.current_loop.R22 * v['R22'])})
+
+    def _internal(self, p, v):
+        return {'R22': float(p.current_loop.R22 * v['R22']), 'R22_factor': float(v['R22'])}
+
+    def units(self):
+        return {'bandwidth_hz': 'Hz', 'R22': 'ohm', 'R22_factor': '1 (x configured)'}
+
+    def primary(self, p, v):
+        return ['R22']
+
+    def changes(self, pc, pf, v):
+        return {'current_loop.R22': float(pc.current_loop.R22 * v['R22'])}
+
+    def material(self, p, v):
+        if abs(math.log(v['R22'])) < math.log(1.15):
+            return 'R22 within 15 % of its Table 2.3 value'
+        return None
+
+
 class Inductance(_CurrentLoop):
     def __init__(self):
         super().__init__('current_loop_bandwidth', 'inductance', 'armature circuit',
@@ -1349,7 +1386,7 @@ class CurrentSenseLoop(_SensorScale):
 def library() -> list[Candidate]:
     """Every form of every family, in a fixed order."""
     return [CoulombStiction(), CoulombViscous(), Stribeck(), Backlash(),
-            CurrentLoopGain(), Inductance(), AmplifierLag(),
+            CurrentLoopGain(), PiResistor(), Inductance(), AmplifierLag(),
             CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), ArmatureLimit(), AmplifierVoltage(), Quantization(),
             DemandDelay(), TachoDelay(), CommandDelay(),
             LoadInertia(), MotorInertia(), StructureStiffness(), GearboxStiffness(),

@@ -88,7 +88,7 @@ AFFINE = {'motor.R_m': 'lin', 'motor.K_t': 'lin', 'mechanics.J_uc': 'inv', 'mech
           'mechanics.K_ad': 'lin', 'mechanics.K_gp': 'lin', 'current_loop.forward_gain': 'lin',
           'motor.L_a': 'inv', 'motor.J_m': 'inv', 'motor.K_b': 'lin', 'motor.B_m': 'lin',
           'mechanics.K_mg': 'lin', 'motor.k_tacho': 'lin', 'current_loop.R_shunt': 'lin',
-          'current_loop.amp_lag': 'inv'}
+          'current_loop.amp_lag': 'inv', 'current_loop.R22': 'inv'}
 _GROUPS = ('motor', 'current_loop', 'velocity_loop', 'mechanics', 'sim')
 #: effect values in the mode matrices, affine too (the armature limiter's gain, the torque saturation's
 #: slope), and the pairs whose product enters them (a model moving both is built in full)

@@ -133,6 +133,24 @@ def test_a_soft_limit_with_a_knee_is_not_a_torque_saturation(tmp_path, azimuth):
     assert e.params['I_knee'] == pytest.approx(t['knee'] * t['I_asymptote'], rel=0.05)
 
 
+def test_a_lower_pi_resistor_is_told_from_a_lower_loop_gain(tmp_path, azimuth):
+    """Independent truth (bench plan case 83, seed 0): the MCC PI's R22 at 0.35 of Table 2.3 on a PRBS: the
+    proportional gain falls, the integral gain does not. Named in its own form with R22 within 5 %."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c = draw_bench(110, 0)[83]
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('current_loop_bandwidth'), jobs=2,
+                 max_effects=1)
+    assert d.verdict == 'current_loop_bandwidth'
+    e = d.effects[0]
+    assert e.hypothesis.form == 'pi_resistor', [(h.key, h.gain) for h in d.hypotheses[:3]]
+    assert e.params['R22_factor'] == pytest.approx(c.effects[0]['params']['R22_factor'], rel=0.05)
+
+
 def test_a_coarse_dac_is_read_off_the_recorded_demand(tmp_path, azimuth):
     """Independent truth (bench plan case 52, seed 0): an 8-bit DAC where 12 bits are configured, on a
     position ramp. The recording carries its applied demand, which drives the replay, so no fit can see
