@@ -199,7 +199,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     located_any = bool(located.get('mismatched_signals'))
     found: list[tuple[Candidate, dict, Hypothesis]] = []
     if chosen is not None and not located_any:
-        if chosen.z >= Z_STRONG:
+        why_not = _cand(cands, chosen).no_small_claim
+        if chosen.z >= Z_STRONG and why_not:
+            chosen.notes.append(f'not claimed as a small effect (z = {chosen.z:.3g}): {why_not}; it needs a '
+                                f'signal above its noise floor')
+            chosen = None
+        elif chosen.z >= Z_STRONG:
             chosen.notes.append(f'small: every signal of the nominal model is within its noise floor, but the '
                                 f'held-out blocks confirm it far beyond what a null recording shows '
                                 f'(z = {chosen.z:.3g} >= {Z_STRONG:g})')

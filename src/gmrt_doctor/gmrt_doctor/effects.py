@@ -86,6 +86,9 @@ class Candidate:
     method: str = 'ls'
     #: the form only changes what the DAQ reads (the loop runs the nominal model)
     measurement_only: bool = False
+    #: None: claimable as a *small* effect (within every noise floor, confirmed at z >= Z_STRONG);
+    #: else why not (its signature within the noise is shared with physics outside the library)
+    no_small_claim: str | None = None
 
     # -- identity -------------------------------------------------------
     @property
@@ -1100,6 +1103,8 @@ class BrushDrop(Candidate):
                          'a brush contact drop V_b min(|I| / I_knee, 1) against the armature current',
                          'current reversals (any test that changes the current\'s sign)',
                          (Param('V_b', 0.2, 20.0, 'log', 'V'), Param('I_knee', 0.1, 10.0, 'log', 'A')))
+        self.no_small_claim = ('within the noise a brush drop\'s signature (a voltage loss at each current '
+                               'reversal) is also an amplifier dead zone\'s or any other dead band\'s at zero')
 
     def nominal(self, p):
         bd = p.effects.brush_drop
