@@ -271,6 +271,7 @@ class GraphLaunch:
         self.events: list = []
         self.event_counts: dict[tuple[str, str], int] = {}
         self.lock = None
+        self.graph_fd = None    # the flock that says this domain runs our graph
         self.gone: set[str] = set()      # controller nodes that died (the run goes on without them)
         self.record = record
         self.storage = storage
@@ -478,7 +479,7 @@ class GraphLaunch:
     # ------------------------------------------------------------- domains
     def _choose_domain(self, names: list[str]) -> bool:
         """Reserve a ROS domain where no node of this graph's names runs; print how to join it."""
-        from gmrt_common.domain import DomainError, holder, reserve
+        from gmrt_common.domain import DomainError, claim_graph, holder, reserve
         self.lock = None
         tried: set[int] = set()
         want = set(names) | {'gmrt_up'}
@@ -488,9 +489,20 @@ class GraphLaunch:
             except DomainError as exc:
                 self.log(str(exc))
                 return False
+            self.graph_fd, runner = claim_graph(lock.domain, f'gmrt up {self.sc.name}')
+            if runner:            # another gmrt up runs its graph there: no discovery needed to know it
+                lock.release()
+                if self.domain_request is not None:
+                    self.log(f'the nodes of another graph already run on ROS domain {lock.domain} (started by '
+                             f'{runner}): stop it, or leave --domain out to take a free domain')
+                    return False
+                tried.add(lock.domain)
+                continue
             found = nodes_on_domain(lock.domain, want)
             if not found:
                 break
+            os.close(self.graph_fd)
+            self.graph_fd = None
             lock.release()
             if self.domain_request is not None:
                 who = holder(lock.domain)

@@ -121,8 +121,10 @@ def test_two_graphs_at_once_equal_a_lone_run(tmp_path, ros_domain):
 
 def test_param_set_reaches_only_its_graph_and_a_second_graph_is_refused(tmp_path, ros_domain):
     env = dict(os.environ)
-    mine = Up(SCEN / 'position_step.yaml', '--duration', 60.0, '--domain', ros_domain, '--allow-faults')
-    other = Up(SCEN / 'position_step.yaml', '--duration', 60.0, '--allow-faults')
+    # both graphs run until the SIGINT at the end (a 60 s run could end on a loaded machine before the
+    # last `ros2 param get` reaches it: the start-up and the third graph's refusal took that long)
+    mine = Up(SCEN / 'position_step.yaml', '--duration', 900.0, '--domain', ros_domain, '--allow-faults')
+    other = Up(SCEN / 'position_step.yaml', '--duration', 900.0, '--allow-faults')
     try:
         assert mine.wait_for('nodes up') and other.wait_for('nodes up'), ''.join(mine.lines + other.lines)
         dom = int(re.search(r'ROS domain (\d+)', ''.join(other.lines)).group(1))

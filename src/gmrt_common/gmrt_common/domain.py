@@ -21,7 +21,7 @@ import random
 import tempfile
 from pathlib import Path
 
-__all__ = ['DomainLock', 'reserve', 'AUTO_DOMAINS', 'lock_dir', 'holder', 'DomainError']
+__all__ = ['DomainLock', 'reserve', 'AUTO_DOMAINS', 'lock_dir', 'holder', 'claim_graph', 'DomainError']
 
 AUTO_DOMAINS = range(1, 102)
 
@@ -66,8 +66,8 @@ class DomainLock:
         self.release()
 
 
-def _try_lock(domain: int, purpose: str) -> int | None:
-    path = lock_dir() / f'{domain}.lock'
+def _try_lock(domain: int, purpose: str, kind: str = 'lock') -> int | None:
+    path = lock_dir() / f'{domain}.{kind}'
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -77,6 +77,20 @@ def _try_lock(domain: int, purpose: str) -> int | None:
     os.ftruncate(fd, 0)
     os.write(fd, f'{os.getpid()} {purpose}\n'.encode())
     return fd
+
+
+def claim_graph(domain: int, purpose: str) -> tuple[int | None, str]:
+    """Claim the one graph a domain runs (``<domain>.graph``, an flock held for the process's life, apart
+    from the domain's reservation, which a test may hold for the graphs it starts). Returns (fd, '') or,
+    when another process runs a graph there, (None, 'its purpose (pid N)')."""
+    fd = _try_lock(domain, purpose, 'graph')
+    if fd is not None:
+        return fd, ''
+    try:
+        pid, _, what = (lock_dir() / f'{domain}.graph').read_text().strip().partition(' ')
+    except OSError:
+        return None, 'another process'
+    return None, f'{what} (pid {pid})' if what else 'another process'
 
 
 def holder(domain: int) -> str:
