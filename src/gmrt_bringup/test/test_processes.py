@@ -270,7 +270,9 @@ def test_outside_subscriber_sees_the_documented_rates(tmp_path, ros_domain):
     a property of the machine and its load, not of the graph: `gmrt rates` shows the drops, the README
     quotes them; no test bounds them.)"""
     import json
-    up = Up(SCEN / 'sidereal_wind.yaml', '--duration', 60.0, '--domain', ros_domain)
+    # the graph runs until the SIGINT below (a 60 s run can end on a loaded machine before `gmrt rates`,
+    # which waits for discovery first, has sampled its 6 s)
+    up = Up(SCEN / 'sidereal_wind.yaml', '--duration', 300.0, '--domain', ros_domain)
     try:
         assert up.wait_for('nodes up'), ''.join(up.lines)
         res = gmrt('rates', '--duration', 6.0, '--depth', 10, '--json', timeout=90)
