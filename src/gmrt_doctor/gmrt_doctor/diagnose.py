@@ -401,13 +401,14 @@ def _read_dac(rec, p: AxisParams, verdict: str, effects: list, remainder: dict) 
     if found is None:
         return verdict
     line = describe_dac(found)
-    h = Hypothesis(effect='quantization', form='dac', acts_at="servo computer's DAC (read off the recorded demand)",
+    c = DacResolution()
+    h = Hypothesis(effect=c.family, form=c.form, acts_at=c.acts_at,
                    status='read', params={k: found[k] for k in ('dac_bits', 'lsb_V', 'levels')},
-                   sd={'dac_bits': 0.0}, units=DacResolution().units(), k=0, nrmse_before=math.nan,
+                   sd={'dac_bits': 0.0}, units=c.units(), k=0, nrmse_before=math.nan,
                    nrmse_after=math.nan, heldout_nrmse_before=math.nan, heldout_nrmse_after=math.nan, score=0.0,
                    gain=0.0, t_stat=math.nan, z=math.inf, p_value=2.0 ** -found['evidence_bits'], significant=True,
                    identifiable=True, notes=[line])
-    effects.append(Effect(hypothesis=h, candidate=DacResolution(), values=dict(found), params=dict(h.params),
+    effects.append(Effect(hypothesis=h, candidate=c, values=dict(found), params=dict(h.params),
                           sd=dict(h.sd), share=0.0))
     remainder['read'] = line
     if verdict == 'none':
