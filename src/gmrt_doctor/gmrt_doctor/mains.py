@@ -19,6 +19,7 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.signal
 
 __all__ = ['Mains', 'estimate']
 
@@ -45,21 +46,46 @@ class Mains:
 
     def remove(self, r: np.ndarray, mask: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
         """`r` less its mains content, fitted on the samples of `mask` (weights `w`)."""
+        rr = r[mask] if w is None else r[mask] * w[mask]
+        return r - self.B @ (self._solver(mask, w) @ rr)
+
+    def _solver(self, mask: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+        """The least-squares solver (pseudo-inverse) of the weighted columns on `mask`: one per
+        (mask, weights) pair, which an objective keeps for every candidate it scores."""
+        last = getattr(self, '_last', None)
+        if last is not None and last[0] is mask and last[1] is w:
+            return last[2]
         B = self.B[mask]
-        rr = r[mask]
         if w is not None:
             B = B * w[mask, None]
-            rr = rr * w[mask]
-        coef, *_ = np.linalg.lstsq(B, rr, rcond=None)
-        return r - self.B @ coef
+        P = np.linalg.pinv(B, rcond=np.finfo(float).eps * max(B.shape))
+        self._last = (mask, w, P)
+        return P
 
     def describe(self) -> str:
         return f'{self.f:.3f} Hz (harmonics {", ".join(str(k) for k in self.harmonics)})'
 
 
+def _uniform(x: np.ndarray) -> bool:
+    """Whether `x` is evenly spaced (to 1e-6 of its step)."""
+    if x.size < 3:
+        return False
+    d = np.diff(x)
+    step = float(d[0])
+    return step > 0.0 and float(np.max(np.abs(d - step))) <= 1e-6 * step
+
+
 def _powers(t: np.ndarray, r: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Periodogram of `r` at the frequencies `f` (Hz), in blocks (memory bounded)."""
+    """Periodogram of `r` at the frequencies `f` (Hz): |sum r e^(-2 pi i f t)|^2 / N.
+
+    Evenly spaced samples and frequencies: the chirp z-transform (an FFT's cost for the whole
+    grid); otherwise the sums themselves, in blocks (memory bounded)."""
     f = np.atleast_1d(np.asarray(f, dtype=float))
+    if f.size >= 16 and _uniform(f) and _uniform(t):
+        dt, df = float(t[1] - t[0]), float(f[1] - f[0])
+        # |.|^2 does not see the phase of the first sample's time, so the sum may start at n = 0
+        X = scipy.signal.czt(r, m=f.size, w=np.exp(-2j * math.pi * df * dt), a=np.exp(2j * math.pi * f[0] * dt))
+        return np.abs(X) ** 2 / r.size
     out = np.empty(f.size)
     step = max(1, int(2e6 // max(t.size, 1)))
     for a in range(0, f.size, step):
@@ -87,10 +113,11 @@ def estimate(t: np.ndarray, r: np.ndarray) -> Mains | None:
         grid = np.arange(f0 - 0.5, f0 + 0.5, 0.25 / dur)         # the grid's tolerance is +-1 %
         P = _powers(t, r, grid)
         k = int(np.argmax(P))
-        # neighbourhood: the spectrum 2-6 Hz away from the line (the line's own leakage excluded)
-        nb = np.r_[np.arange(f0 - 8.0, f0 - 2.0, 0.1), np.arange(f0 + 2.0, f0 + 8.0, 0.1)]
-        nb = nb[(nb > 0.5) & (nb < 0.49 * fs)]
-        ref = float(np.median(_powers(t, r, nb))) if nb.size else 0.0
+        # neighbourhood: the spectrum 2-8 Hz away from the line (the line's own leakage excluded)
+        sides = [s[(s > 0.5) & (s < 0.49 * fs)] for s in (np.arange(f0 - 8.0, f0 - 2.0, 0.1),
+                                                          np.arange(f0 + 2.0, f0 + 8.0, 0.1))]
+        nb = [_powers(t, r, s) for s in sides if s.size]
+        ref = float(np.median(np.concatenate(nb))) if nb else 0.0
         if ref > 0 and P[k] > LINE_RATIO * ref and (best is None or P[k] > best[1]):
             best = (float(grid[k]), float(P[k]))
     if best is None:

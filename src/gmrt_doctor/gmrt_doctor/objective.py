@@ -41,6 +41,7 @@ from gmrt_common.quantizers import encoder_lsb
 
 from .recording import Recording
 from .replay import Prediction
+from .shift import Lattice, Shifted, lattice
 
 __all__ = ['Split', 'Objective']
 
@@ -84,6 +85,8 @@ class Objective:
         #: per-sample weights 1 / sigma_eff (edges carry their timing uncertainty), see set_edges
         self.w = {n: np.full(self.y[n].size, 1.0 / self.sigma[n]) for n in self.names}
         self.skew_on = True
+        self._lattices: dict = {}
+        self._w2: dict = {}
         self.t = {n: np.asarray(rec.times(n), dtype=float) for n in self.names}
         self.ids = {n: split.for_signal(n) for n in self.names}
         # a sample stamped at (or before) t = 0 is the state before the test began (a graph bag's
@@ -166,39 +169,37 @@ class Objective:
             return yh, 0.0
         dt = float(t[1] - t[0])
         dmax = min(max(self.MAX_SKEW * dt, self.MIN_SKEW_S), self.MAX_SKEW_S)
-        m = self.mask[name]['train']
-        w2 = self.w[name][m] ** 2
-        y = self.y[name][m]
-        tm = t[m]
         tf, yf = fine if fine is not None else (t, yh)
         yf = np.asarray(yf, dtype=float)
-
-        def at(tt, d):
-            return np.interp(tt + d, tf, yf)
-
-        def cost(d):
-            return float(np.sum(w2 * (y - at(tm, d)) ** 2))
-
-        ds = np.linspace(-dmax, dmax, 17)
-        cs = np.array([cost(d) for d in ds])
-        k = int(np.argmin(cs))
-        d, c_best = float(ds[k]), float(cs[k])
-        step = float(ds[1] - ds[0])
-        lo, hi = max(d - step, -dmax), min(d + step, dmax)
+        lat = self._lattice(name, tf)
+        if lat is not None:
+            # the channel's instants on the fine grid: every shift is two strided slices (:mod:`.shift`),
+            # over all the samples, the held-out ones weighted 0
+            sh = Shifted(lat, yf, dmax)
+            d = _skew_search(sh.at, sh.slope_at, self.y[name], self._w2_train(name), dt, dmax)
+            return sh.at(d), d
+        m = self.mask[name]['train']
+        tm = t[m]
         dyf = np.gradient(yf, tf)
-        for _ in range(3):                            # Gauss-Newton from the best grid point, within its cell
-            g = np.interp(tm + d, tf, dyf)
-            den = float(np.sum(w2 * g * g))
-            if den <= 0.0:
-                break
-            d_new = min(max(d + float(np.sum(w2 * (y - at(tm, d)) * g)) / den, lo), hi)
-            if abs(d_new - d) < 1e-3 * dt:
-                break
-            c_new = cost(d_new)
-            if c_new > c_best:
-                break
-            d, c_best = d_new, c_new
-        return at(t, d), d
+        d = _skew_search(lambda d: np.interp(tm + d, tf, yf), lambda d: np.interp(tm + d, tf, dyf),
+                         self.y[name][m], self.w[name][m] ** 2, dt, dmax)
+        return np.interp(t + d, tf, yf), d
+
+    def _lattice(self, name: str, tf: np.ndarray) -> Lattice | None:
+        tf = np.asarray(tf)
+        key = (name, tf.size, float(tf[0]), float(tf[-1])) if tf.size else None
+        if key not in self._lattices:
+            self._lattices[key] = lattice(self.t[name], tf) if key is not None else None
+        return self._lattices[key]
+
+    def _w2_train(self, name: str) -> np.ndarray:
+        """The squared weights of a channel's training samples, 0 elsewhere (kept while its weights are)."""
+        w = self.w[name]
+        hit = self._w2.get(name)
+        if hit is None or hit[0] is not w:
+            hit = (w, np.where(self.mask[name]['train'], w ** 2, 0.0))
+            self._w2[name] = hit
+        return hit[1]
 
     # --------------------------------------------------------- residuals
     def rho(self, pred: Prediction, skews: dict | None = None) -> dict[str, np.ndarray]:
@@ -239,3 +240,31 @@ class Objective:
     def signal_costs(self, pred: Prediction, part: str = 'all', rho: dict | None = None) -> dict[str, float]:
         rho = self.rho(pred) if rho is None else rho
         return {n: float(np.sum(rho[n][self.mask[n][part]] ** 2)) for n in self.names}
+
+
+def _skew_search(at, slope, y: np.ndarray, w2: np.ndarray, dt: float, dmax: float) -> float:
+    """The shift d in [-dmax, dmax] (s) minimising sum w2 (y - at(d))^2: a 17-point grid, then
+    Gauss-Newton (slope(d): d at(d) / dd) within the best point's cell."""
+    def cost(d):
+        r = y - at(d)
+        return float(np.dot(w2, r * r))
+
+    ds = np.linspace(-dmax, dmax, 17)
+    cs = np.array([cost(d) for d in ds])
+    k = int(np.argmin(cs))
+    d, c_best = float(ds[k]), float(cs[k])
+    step = float(ds[1] - ds[0])
+    lo, hi = max(d - step, -dmax), min(d + step, dmax)
+    for _ in range(3):
+        g = slope(d)
+        den = float(np.dot(w2, g * g))
+        if den <= 0.0:
+            break
+        d_new = min(max(d + float(np.dot(w2, (y - at(d)) * g)) / den, lo), hi)
+        if abs(d_new - d) < 1e-3 * dt:
+            break
+        c_new = cost(d_new)
+        if c_new > c_best:
+            break
+        d, c_best = d_new, c_new
+    return d

@@ -262,6 +262,7 @@ class _Memo:
         self.f = f
         self._key = None
         self._val = None
+        self.steps: dict = {}            # the input's change on the cmd A path, by delay (Replayer._input_step)
         for attr in ('rate', 'start'):
             if hasattr(f, attr):
                 setattr(self, attr, getattr(f, attr))
@@ -623,14 +624,26 @@ class Replayer:
             return np.zeros(t.size)
         dl = sim.p.effects.delay
         d = round(dl.seconds / sim.h) * sim.h if dl.enabled and dl.at == 'demand' else 0.0
-        f = sc.test_input
-        # f is the input advanced by h / 2 (see __init__); at an instant that is a step's own, the
-        # reading is the input just before it (its left limit), as the simulator's is
-        eps = 1e-6 * sim.h
-        du = np.asarray(f(t - d - 0.5 * sim.h - eps), dtype=float) - np.asarray(f(t - d - sim.h), dtype=float)
+        du = self._input_step(sc.test_input, t, d, sim.h)
         free = np.interp(t, res.t, res.signal('V_cmd_free'))
         clamped = np.abs(free) > v_cmd_limit(sim.p) * (1.0 + 1e-9)
         return np.where(clamped, 0.0, kd * du)
+
+    def _input_step(self, f, t: np.ndarray, d: float, h: float) -> np.ndarray:
+        """The input's change over the half step before each instant of `t` (delayed by `d`): the same
+        for every parameter set replayed with one input (kept by the input's memo), evaluated afresh
+        for an offset input."""
+        key = (d, h, t.size, float(t[0]), float(t[-1])) if t.size else None
+        own = isinstance(f, _Memo) and key is not None      # the memo of one input keeps its own steps
+        if own and key in f.steps:
+            return f.steps[key]
+        # f is the input advanced by h / 2 (see __init__); at an instant that is a step's own, the
+        # reading is the input just before it (its left limit), as the simulator's is
+        eps = 1e-6 * h
+        du = np.asarray(f(t - d - 0.5 * h - eps), dtype=float) - np.asarray(f(t - d - h), dtype=float)
+        if own:
+            f.steps[key] = du
+        return du
 
     @staticmethod
     def _index(t_sim: np.ndarray, t_rec: np.ndarray):
