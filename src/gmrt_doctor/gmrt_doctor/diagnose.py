@@ -50,6 +50,9 @@ EXPLAINED_MIN = 0.5
 #: selection, which goes on only while a signal stands above its noise floor: a second effect that is
 #: small beside a large first one is still a finding when it explains what is left)
 NEXT_SHARE = 0.1
+#: least fall of the nominal model's training cost (noise units: twice a log-likelihood) that reads
+#: the recorded wind samples as samples of a continuous torque rather than held ones
+WIND_MARGIN = 10.0
 #: families carried into the next round of forward selection (by their gain in the first round)
 NEXT_FAMILIES = 6
 #: forms refined after the coarse grids (the rest are screened out): at most, and at least this
@@ -161,27 +164,29 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     rp = Replayer(rec, p, cache)
     tick(0.0, 'replaying the nominal model')
     nominal = rp.run(p)
-    lines = mains_lines(rec, nominal)
-    sigma = noise_floors(rec, nominal, lines)
     split = Split(rec)
-    obj = Objective(rec, sigma, split, lines)
-    edges = _weigh(obj, rp, p, nominal)
+
+    def against_nominal():
+        """The nominal replay, the mains lines and noise floors of its residual, the objective."""
+        pred = rp.run(p)
+        ln = mains_lines(rec, pred)
+        sg = noise_floors(rec, pred, ln)
+        ob = Objective(rec, sg, split, ln)
+        return pred, ln, sg, ob, _weigh(ob, rp, p, pred)
+
+    nominal, lines, sigma, obj, edges = against_nominal()
+    if _wind_samples(rp, p, obj, nominal) != 'held':
+        nominal, lines, sigma, obj, edges = against_nominal()
     convention = _sample_convention(rp, p, obj, nominal)
     if any(v == 'averaged' for v in convention.values()):
-        nominal = rp.run(p)
-        lines = mains_lines(rec, nominal)
-        sigma = noise_floors(rec, nominal, lines)
-        obj = Objective(rec, sigma, split, lines)
-        edges = _weigh(obj, rp, p, nominal)
+        nominal, lines, sigma, obj, edges = against_nominal()
     if rec.loop == 'position':
         rp.fit_theta0(p, lambda pred: obj.cost(pred, 'train'))
-        nominal = rp.run(p)
-        lines = mains_lines(rec, nominal)
-        sigma = noise_floors(rec, nominal, lines)
-        obj = Objective(rec, sigma, split, lines)
-        edges = _weigh(obj, rp, p, nominal)
+        nominal, lines, sigma, obj, edges = against_nominal()
     nuisance = {'noise_floor': sigma, 'edge_samples': edges, 'sample_convention': dict(rp.convention),
                 'mains': {n: {'f_hz': m.f, 'harmonics': list(m.harmonics)} for n, m in lines.items()}}
+    if rec.wind is not None:
+        nuisance['wind_samples'] = rp.wind_samples
     if rec.loop == 'position':
         nuisance['theta0_rad'] = rp.theta0
     located, plot = locate(rec, nominal, sigma, obj)
@@ -320,6 +325,26 @@ def _weigh(obj: Objective, rp: Replayer, p: AxisParams, nominal: Prediction) -> 
             obj.add_step_timing({n: np.interp(obj.t[n] + skews.get(n, 0.0), obj.t[n], d)
                                  for n, d in spread.items() if n in obj.t})
     return edges
+
+
+def _wind_samples(rp: Replayer, p: AxisParams, obj: Objective, nominal: Prediction) -> str:
+    """Whether the recorded wind samples were held (the graph's plant holds its wind node's samples)
+    or are readings of a continuous torque (an anemometer's, a strain gauge's): the one that replays
+    the nominal model better on the training blocks (held unless the cost falls by WIND_MARGIN noise
+    units and 0.1 %: a binary nuisance, decided even beside a large mismatch). Held samples of a continuous
+    gust lag it by half a period and add a staircase the loop answers: on a null recording of
+    tracking in gusts that reads as a mismatch in cmd A (bench seed 1 case 0: 1.6 times its floor)."""
+    if rp.rec.wind is None:
+        return rp.wind_samples
+    held = obj.cost(nominal, 'train')
+    rp.set_wind_samples('sampled')
+    sampled = obj.cost(rp.run(p), 'train')
+    if not sampled < held - max(WIND_MARGIN, 1e-3 * held):
+        rp.set_wind_samples('held')
+    if rp.wind_samples == 'sampled':
+        rp.notes.append(f'wind samples read as samples of a continuous torque (replayed through them), not held: '
+                        f'the nominal model\'s training cost {held:.4g} -> {sampled:.4g}')
+    return rp.wind_samples
 
 
 def _sample_convention(rp: Replayer, p: AxisParams, obj: Objective, nominal: Prediction) -> dict:

@@ -375,7 +375,10 @@ class Replayer:
         # the simulator holds its input over each step of h: sampled at the step's middle, the held
         # input is centred on the continuous one (sampled at its start, the response lags h / 2)
         self._memo = _Memo(_Advanced(self.test_input, 0.5 * h)) if self.test_input is not None else None
-        # a recorded wind torque (graph bags: wind/torque) is a measured input: replayed held per sample
+        # a recorded wind torque (wind/torque) is a measured input: replayed held per sample (the
+        # graph's plant holds each sample of its wind node), or through its samples when they are
+        # readings of a continuous torque (:meth:`set_wind_samples`, a nuisance chosen on the nominal model)
+        self.wind_samples = 'held'
         self._wind = _Memo(SampledInput(rec.t_wind, rec.wind, mode='zoh')) if rec.wind is not None else None
         if rec.wind is not None:
             self.notes.append(f'wind torque replayed from {rec.wind.size} recorded samples '
@@ -591,6 +594,18 @@ class Replayer:
             self._memo = memo
         late = self.run(p)
         return {n: early.analog[n] - late.analog[n] for n in late.analog}
+
+    def set_wind_samples(self, kind: str) -> None:
+        """How the recorded wind samples stand for the torque on the dish: 'held' (each sample applied
+        until the next, as the graph's plant applies its wind node's) or 'sampled' (readings of a
+        continuous torque, replayed through a cubic spline of the samples)."""
+        if self.rec.wind is None or kind == self.wind_samples:
+            return
+        if kind not in ('held', 'sampled'):
+            raise ValueError(f"wind samples are 'held' or 'sampled', not {kind!r}")
+        self.wind_samples = kind
+        self._wind = _Memo(SampledInput(self.rec.t_wind, self.rec.wind, mode='zoh' if kind == 'held' else 'spline'))
+        self._runs.clear()
 
     def set_convention(self, convention: dict) -> None:
         """How the DAQ read each channel ('instantaneous' or 'averaged' over its sample period)."""

@@ -284,6 +284,7 @@ def test_sidereal_track_in_gusts(azimuth, overrides, verdict):
     assert rec.kind == 'position_ramp' and rec.wind is not None and np.std(rec.wind) > 0
     d = diagnose(rec, azimuth, jobs=2)
     assert d.verdict == verdict, [(h.effect, h.notes) for h in d.hypotheses[:2]]
+    assert d.nuisance['wind_samples'] == 'held'          # the graph's plant holds its wind node's samples
     if verdict != 'none':
         assert d.hypotheses[0].params['T_c'] == pytest.approx(3.0, rel=0.2)
 

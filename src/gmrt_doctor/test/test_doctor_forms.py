@@ -301,3 +301,22 @@ def test_a_small_effect_is_named_on_its_held_out_evidence(azimuth, tmp_path, cas
     assert d.remainder['small'] and 'noise floor' in d.remainder['note']
     assert d.effects[0].hypothesis.z >= Z_STRONG
     assert d.effects[0].params['R_m'] == pytest.approx(0.669 * azimuth.motor.R_m, rel=0.02)
+
+
+def test_wind_samples_of_a_continuous_gust_are_not_held(tmp_path, azimuth):
+    """Independent truth (bench plan case 0, seed 1): a null recording of tracking in gusts, the wind torque
+    recorded at 20 Hz as readings of a continuous gust. Held sample by sample (as the graph's plant holds
+    its wind node's), it lags the gust by 25 ms and the loop's answer left cmd A 1.6 times its floor, named
+    a gearbox stiffness; read through its samples, every signal is at its floor."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c = draw_bench(110, 1)[0]
+    assert not c.effects and c.test.get('wind')
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('stiffness/gearbox'), jobs=2,
+                 max_effects=1)
+    assert d.nuisance['wind_samples'] == 'sampled'
+    assert d.verdict == 'none', d.located['mismatched_signals']
