@@ -37,6 +37,7 @@ Model-truth figures (``--json`` keys in brackets):
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
 import os
@@ -48,7 +49,31 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ['run_case', 'run_bench', 'summarize', 'param_error', 'main']
+__all__ = ['run_case', 'run_bench', 'summarize', 'param_error', 'main', 'BenchBusy']
+
+
+class BenchBusy(RuntimeError):
+    """Another doctor-bench writes to the --keep directory."""
+
+
+def claim_dir(workdir: Path) -> int:
+    """Hold `workdir` (an flock on DIR/.bench.lock for the process's life): two benches on one --keep DIR
+    would each remake the other's half-written cases and write each other's rows. Returns the lock's fd."""
+    path = Path(workdir) / '.bench.lock'
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        try:
+            pid = path.read_text().strip() or '?'
+        except OSError:
+            pid = '?'
+        raise BenchBusy(f'{workdir} is in use by another gmrt doctor-bench (pid {pid}); wait for it to finish '
+                        f'or give another --keep DIR') from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f'{os.getpid()}\n'.encode())
+    return fd
 
 
 def _sequence(n: int, rng: np.random.Generator) -> list[str]:
@@ -172,8 +197,10 @@ def independent_param_error(truth_effect: dict, found: dict, p_nominal) -> float
     return None
 
 
-def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep: bool = False) -> dict:
-    """One independent-truth case: simulate with gmrt_truth, write its bag, diagnose the file."""
+def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep: bool = False,
+                         doctor_jobs: int = 1) -> dict:
+    """One independent-truth case: simulate with gmrt_truth, write its bag, diagnose the file (with
+    `doctor_jobs` worker processes, as ``gmrt doctor --jobs``)."""
     import gmrt_truth
     from gmrt_common.params import load_params
     from .bagio import read_recording
@@ -187,7 +214,7 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
     truth = gmrt_truth.simulate_case(case, config, str(bag))
     t0 = time.monotonic()
     rec = read_recording(bag, motor_only=p.sim.load == 'motor_only')
-    d = diagnose(rec, p)
+    d = diagnose(rec, p, jobs=doctor_jobs)
     seconds = time.monotonic() - t0
     js = d.as_json()
     found = js['effects']
@@ -198,7 +225,7 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
            'truth_describe': '; '.join(e['description'] for e in truth['effects'] + truth.get('out_of_library', [])),
            'test': truth.get('test_kind'), 'verdict': d.verdict, 'found': [f"{e['effect']}/{e['form']}" for e in found],
            'explained_share': js.get('explained_share'), 'seconds': seconds, 'simulations': d.n_sims,
-           'truth_seconds': truth.get('seconds')}
+           'doctor_jobs': doctor_jobs, 'truth_seconds': truth.get('seconds')}
     cat = truth['category']
     if cat == 'single':
         row['right'] = d.verdict == tf[0]
@@ -252,6 +279,8 @@ def summarize_independent(rows: list[dict]) -> dict:
         'by_form': by_form, 'confusion': confusion,
         'median_seconds': float(np.median(secs)) if secs else None,
         'max_seconds': float(np.max(secs)) if secs else None,
+        # the processes each diagnosis had (gmrt doctor --jobs): the seconds are wall time with those
+        'doctor_jobs': sorted({int(r.get('doctor_jobs', 1)) for r in rows}),
         'rows': rows,
     }
 
@@ -274,13 +303,15 @@ def parse_only(text: str, cases: int) -> list[int]:
 
 
 def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, keep: str | None = None,
-                          progress=None, only: list[int] | None = None) -> dict:
-    """The bench of `cases` cases drawn with `seed`; `only`: diagnose those case numbers of the plan alone
-    (the figures are then over those cases)."""
+                          progress=None, only: list[int] | None = None, doctor_jobs: int = 1) -> dict:
+    """The bench of `cases` cases drawn with `seed`, `jobs` cases at a time, each diagnosed with
+    `doctor_jobs` processes; `only`: diagnose those case numbers of the plan alone (the figures are then
+    over those cases)."""
     import gmrt_truth
     plan = gmrt_truth.draw_bench(cases, seed)
     workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
     Path(workdir).mkdir(parents=True, exist_ok=True)
+    lock = claim_dir(Path(workdir))
     tick = progress or (lambda done, note='': None)
     # with --keep, every finished case is streamed to DIR/rows.jsonl and a bench started again on
     # the same DIR, cases and seed goes on from there (a long bench on a shared machine is interrupted)
@@ -292,7 +323,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
     if rows:
         tick(len(rows), f'{len(rows)} cases resumed from {log}')
     try:
-        args = [(i, c.to_json(), config, workdir, keep is not None) for i, c in enumerate(plan)
+        args = [(i, c.to_json(), config, workdir, keep is not None, doctor_jobs) for i, c in enumerate(plan)
                 if i not in done and (only is None or i in only)]
         for a in args:                  # a case the interruption left half-written is made again
             shutil.rmtree(Path(workdir) / f'case{a[0]:03d}', ignore_errors=True)
@@ -316,6 +347,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
     finally:
         if keep is None:
             shutil.rmtree(workdir, ignore_errors=True)
+        os.close(lock)
     rows.sort(key=lambda r: r['case'])
     return summarize_independent(rows)
 
@@ -379,6 +411,8 @@ def summarize(rows: list[dict]) -> dict:
         'overall_accuracy': float(np.mean([r['verdict'] == r['truth'] for r in rows])) if rows else None,
         'median_seconds': float(np.median(secs)) if secs else None,
         'max_seconds': float(np.max(secs)) if secs else None,
+        # the processes each diagnosis had (gmrt doctor --jobs): the seconds are wall time with those
+        'doctor_jobs': sorted({int(r.get('doctor_jobs', 1)) for r in rows}),
         'rows': rows,
     }
 
@@ -389,6 +423,7 @@ def run_bench(cases: int, seed: int, config: str, test: str = 'composite', jobs:
     seq = _sequence(cases, rng)
     workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
     Path(workdir).mkdir(parents=True, exist_ok=True)
+    lock = claim_dir(Path(workdir))
     rows = []
     tick = progress or (lambda done, note='': None)
     try:
@@ -408,8 +443,16 @@ def run_bench(cases: int, seed: int, config: str, test: str = 'composite', jobs:
     finally:
         if keep is None:
             shutil.rmtree(workdir, ignore_errors=True)
+        os.close(lock)
     rows.sort(key=lambda r: r['case'])
     return summarize(rows)
+
+
+def _jobs(s: dict) -> str:
+    """'2 processes' (or '1-2 processes' for a bench resumed with another --doctor-jobs)."""
+    j = s.get('doctor_jobs') or [1]
+    n = f'{j[0]}' if len(j) == 1 else f'{j[0]}-{j[-1]}'
+    return f"{n} process{'es' if j[-1] > 1 else ''}"
 
 
 def _print_independent(s: dict, stream=sys.stdout) -> None:
@@ -431,7 +474,8 @@ def _print_independent(s: dict, stream=sys.stdout) -> None:
           f"(one of them: {pct(s['two_effect_one_rate'])})", file=stream)
     print(f"out of library, not named as a library effect: {pct(s['out_of_library_honest_rate'])} "
           f"(unexplained: {pct(s['out_of_library_unexplained_rate'])})", file=stream)
-    print(f"diagnosis time: median {s['median_seconds']:.1f} s, max {s['max_seconds']:.1f} s", file=stream)
+    print(f"diagnosis time: median {s['median_seconds']:.1f} s, max {s['max_seconds']:.1f} s "
+          f"({_jobs(s)} per diagnosis)", file=stream)
     for r in s['rows']:
         if not r['right']:
             print(f"  case {r['case']} [{r['category']}, {r['test']}]: {r['truth_describe'] or 'nothing'} -> "
@@ -459,7 +503,8 @@ def markdown_independent(s: dict) -> str:
            f"two found in {one} of {len(two)}) |",
            f"| `out_of_library_honest_rate` | >= 0.8 | **{num(s['out_of_library_honest_rate'])}** "
            f"({cnt('out_of_library')}) |",
-           f"| `median_seconds` | <= 60 | **{num(s['median_seconds'], '.0f')}** (max {num(s['max_seconds'], '.0f')}) |",
+           f"| `median_seconds` | <= 60 | **{num(s['median_seconds'], '.0f')}** (max {num(s['max_seconds'], '.0f')}; "
+           f"{_jobs(s)} per diagnosis) |",
            '',
            'By family and form (single effects, right / cases):', '', '| family | forms |', '|---|---|']
     for fam, forms in sorted(s['by_form'].items()):
@@ -522,6 +567,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--test', default='composite', choices=sorted(TESTS),
                     help="--truth model: the test recorded (default composite); the independent truth draws its own")
     ap.add_argument('--jobs', type=int, default=1, help='cases diagnosed in parallel (default 1)')
+    ap.add_argument('--doctor-jobs', type=int, default=None, metavar='N',
+                    help='--truth independent: processes per diagnosis, as gmrt doctor --jobs (default: the '
+                         'cores shared out between the --jobs cases, at least 1); median_seconds is wall time with them')
     ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, DIR/rows.jsonl) in DIR; run again with the same DIR, '
                          '--cases and --seed to go on after an interruption')
     ap.add_argument('--only', default=None, metavar='LIST',
@@ -530,6 +578,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.cases < 1:
         ap.error('--cases must be at least 1')
+    if args.jobs < 1:
+        ap.error('--jobs must be at least 1')
+    if args.doctor_jobs is not None and args.doctor_jobs < 1:
+        ap.error('--doctor-jobs must be at least 1')
+    doctor_jobs = args.doctor_jobs or max(1, (os.cpu_count() or 1) // args.jobs)
     only = None
     if args.only is not None:
         if args.truth != 'independent':
@@ -552,12 +605,17 @@ def main(argv: list[str] | None = None) -> int:
             print('gmrt doctor-bench: --truth independent needs the gmrt_truth package (run make build)',
                   file=sys.stderr)
             return 2
-    with Progress('doctor-bench', total=args.cases if only is None else len(only)) as bar:
-        tick = (lambda done, note='': bar.update(done, note))
-        if args.truth == 'independent':
-            s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick, only=only)
-        else:
-            s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
+    try:
+        with Progress('doctor-bench', total=args.cases if only is None else len(only)) as bar:
+            tick = (lambda done, note='': bar.update(done, note))
+            if args.truth == 'independent':
+                s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick,
+                                          only=only, doctor_jobs=doctor_jobs)
+            else:
+                s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
+    except BenchBusy as exc:
+        print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
+        return 2
     if args.markdown and args.truth == 'independent':
         print(markdown_independent(s), end='')
     elif args.json:

@@ -389,4 +389,22 @@ def test_bench_markdown_tables_from_rows():
     assert '**0.00** (0 of 1; one of the two found in 1 of 1)' in md
     assert '| delay | tacho_feedback 1/1 |' in md
     assert 'case 1 (prbs): null -> `inertia` (found inertia/motor)' in md
-    assert '**50** (max 90)' in md
+    assert '**50** (max 90; 1 process per diagnosis)' in md
+
+
+def test_two_benches_do_not_share_a_keep_dir(tmp_path, capsys):
+    """A second doctor-bench on the --keep DIR of a running one is refused at once, naming it (the two
+    remade each other's half-written cases and wrote each other's rows as errors)."""
+    import os
+    from gmrt_doctor.bench import BenchBusy, claim_dir, main
+    fd = claim_dir(tmp_path)
+    try:
+        with pytest.raises(BenchBusy, match=f'in use by another gmrt doctor-bench \\(pid {os.getpid()}\\)'):
+            claim_dir(tmp_path)
+        assert main(['--cases', '2', '--keep', str(tmp_path), '--json']) == 2
+        err = capsys.readouterr().err
+        assert f'{tmp_path} is in use by another gmrt doctor-bench' in err and 'Traceback' not in err
+        assert not (tmp_path / 'rows.jsonl').exists() and not list(tmp_path.glob('case*'))
+    finally:
+        os.close(fd)
+    os.close(claim_dir(tmp_path))              # free again once the first is done
