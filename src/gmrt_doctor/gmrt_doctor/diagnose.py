@@ -239,9 +239,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
             break
         have = {c.family for c, _, _ in found}
         nxt = [f for f in dict.fromkeys(order) if f not in have][:NEXT_FAMILIES]
+        # a DAQ channel's own error (an offset, a scale) needs no simulation: it is tried in every round,
+        # whatever its place in the first (there, beside a large first effect, it lowered nothing: bench
+        # seed 1 case 43, a -26 mV tacho channel offset under a 151 arcsec backlash)
         stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
                          [False] * len(found) + [True], rec)
-                   for c2 in cands if c2.family in nxt and not (c2.measurement_only and c2.family in have)]
+                   for c2 in cands if c2.family not in have and (c2.family in nxt or c2.measurement_only)]
         if not stacked:
             break
         frac0 = 0.05 + share_budget + 0.3 * (len(found) - 1) / max(max_effects - 1, 1)

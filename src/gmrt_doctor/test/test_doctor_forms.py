@@ -320,3 +320,25 @@ def test_wind_samples_of_a_continuous_gust_are_not_held(tmp_path, azimuth):
                  max_effects=1)
     assert d.nuisance['wind_samples'] == 'sampled'
     assert d.verdict == 'none', d.located['mismatched_signals']
+
+
+def test_a_channel_offset_beside_a_large_effect_is_found_second(tmp_path, azimuth, monkeypatch):
+    """Independent truth (bench plan case 43, seed 1): a 151 arcsec backlash and a -26 mV offset of the
+    tacho's DAQ channel. Against the nominal model the offset lowers nothing (the backlash dominates), so
+    with the whole library it was not among the families carried into the second round (here: one family
+    carried, a structure stiffness that fits the first round better); a channel's own error needs no
+    simulation and is tried in every round."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor import diagnose as pipeline
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    monkeypatch.setattr(pipeline, 'NEXT_FAMILIES', 1)
+    c = draw_bench(110, 1)[43]
+    assert [e['form'] for e in c.effects] == ['bull_gear', 'daq_channel']
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth,
+                 candidates=_lib('backlash', 'stiffness/structure', 'tacho_offset/channel'), jobs=2, max_effects=2)
+    assert [e.hypothesis.key for e in d.effects] == ['backlash/mesh', 'tacho_offset/channel'], d.rounds
+    assert d.effects[1].params['offset'] == pytest.approx(c.effects[1]['params']['offset_V'], rel=0.1)
