@@ -55,6 +55,10 @@ NEXT_SHARE = 0.1
 WIND_MARGIN = 10.0
 #: families carried into the next round of forward selection (by their gain in the first round)
 NEXT_FAMILIES = 6
+#: families that act on one signal alone, tried in every round of forward selection while that signal
+#: is above its floor (bench seed 1 case 39: a 15-bit truncating encoder beside a Stribeck friction; the
+#: encoder was all that remained, and quantization, which lowered nothing in the first round, was not tried)
+_SIGNAL_FAMILIES = {'encoder': ('quantization',)}
 #: forms refined after the coarse grids (the rest are screened out): at most, and at least this
 #: share of the best grid improvement
 REFINE_MAX = 8
@@ -242,6 +246,8 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         # a DAQ channel's own error (an offset, a scale) needs no simulation: it is tried in every round,
         # whatever its place in the first (there, beside a large first effect, it lowered nothing: bench
         # seed 1 case 43, a -26 mV tacho channel offset under a 151 arcsec backlash)
+        # a family that acts on a signal still above its floor alone is tried too (the encoder's count)
+        nxt += [f for n in left['mismatched_signals'] for f in _SIGNAL_FAMILIES.get(n, ()) if f not in have]
         stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
                          [False] * len(found) + [True], rec)
                    for c2 in cands if c2.family not in have and (c2.family in nxt or c2.measurement_only)]

@@ -342,3 +342,21 @@ def test_a_channel_offset_beside_a_large_effect_is_found_second(tmp_path, azimut
                  candidates=_lib('backlash', 'stiffness/structure', 'tacho_offset/channel'), jobs=2, max_effects=2)
     assert [e.hypothesis.key for e in d.effects] == ['backlash/mesh', 'tacho_offset/channel'], d.rounds
     assert d.effects[1].params['offset'] == pytest.approx(c.effects[1]['params']['offset_V'], rel=0.1)
+
+
+def test_a_coarser_encoder_left_alone_above_its_floor_is_tried(tmp_path, azimuth):
+    """Independent truth (bench plan case 39, seed 1): Stribeck friction and a 15-bit truncating encoder
+    where 17 bits are configured. Against the nominal model the encoder's family lowers nothing; once the
+    friction is in, the encoder is the one signal left above its floor, and its family is tried."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c = draw_bench(110, 1)[39]
+    assert [e['form'] for e in c.effects] == ['stribeck', 'encoder_truncating']
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('coulomb_friction/stribeck', 'quantization'),
+                 jobs=2, max_effects=2)
+    assert [e.hypothesis.key for e in d.effects] == ['coulomb_friction/stribeck', 'quantization/encoder'], d.rounds
+    assert d.effects[1].params['encoder_bits'] == 15
