@@ -572,6 +572,9 @@ def main(argv: list[str] | None = None) -> int:
                          'cores shared out between the --jobs cases, at least 1); median_seconds is wall time with them')
     ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, DIR/rows.jsonl) in DIR; run again with the same DIR, '
                          '--cases and --seed to go on after an interruption')
+    ap.add_argument('--partial', action='store_true',
+                    help='--truth independent, with --keep: the figures over the cases DIR/rows.jsonl already holds '
+                         '(a bench interrupted, or still running), diagnosing none')
     ap.add_argument('--only', default=None, metavar='LIST',
                     help='--truth independent: diagnose only these cases of the plan, e.g. 3,5,10-12 (the '
                          'plan is the same as the whole bench\'s: --cases and --seed draw it)')
@@ -605,6 +608,22 @@ def main(argv: list[str] | None = None) -> int:
             print('gmrt doctor-bench: --truth independent needs the gmrt_truth package (run make build)',
                   file=sys.stderr)
             return 2
+    if args.partial:
+        if args.truth != 'independent' or args.keep is None:
+            ap.error('--partial reads the rows of an independent-truth bench kept with --keep DIR')
+        log = Path(args.keep) / 'rows.jsonl'
+        if not log.exists():
+            print(f'gmrt doctor-bench: {log} does not exist: no bench was kept in {args.keep}', file=sys.stderr)
+            return 2
+        import gmrt_truth
+        rows = _resumed(log, gmrt_truth.draw_bench(args.cases, args.seed), args.seed)
+        rows = [r for r in rows if only is None or r['case'] in set(only)]
+        if not rows:
+            print(f'gmrt doctor-bench: {log} holds no case of --cases {args.cases} --seed {args.seed}', file=sys.stderr)
+            return 2
+        s = summarize_independent(rows)
+        _show(s, args)
+        return 0
     try:
         with Progress('doctor-bench', total=args.cases if only is None else len(only)) as bar:
             tick = (lambda done, note='': bar.update(done, note))
@@ -616,6 +635,11 @@ def main(argv: list[str] | None = None) -> int:
     except BenchBusy as exc:
         print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
         return 2
+    _show(s, args)
+    return 0
+
+
+def _show(s: dict, args) -> None:
     if args.markdown and args.truth == 'independent':
         print(markdown_independent(s), end='')
     elif args.json:
@@ -626,7 +650,6 @@ def main(argv: list[str] | None = None) -> int:
         _print_independent(s)
     else:
         _print(s)
-    return 0
 
 
 if __name__ == '__main__':

@@ -392,6 +392,32 @@ def test_bench_markdown_tables_from_rows():
     assert '**50** (max 90; 1 process per diagnosis)' in md
 
 
+def test_bench_partial_reads_the_kept_rows_only(tmp_path, capsys):
+    """--partial: the figures over the cases a kept bench holds so far, nothing diagnosed, no lock taken."""
+    import json
+    from gmrt_doctor.bench import claim_dir, main
+    rows = [{'seed': 3, 'n': 110, 'case': 0, 'category': 'single', 'truth': ['delay/tacho_feedback'], 'test': 'prbs',
+             'verdict': 'delay', 'found': ['delay/tacho'], 'right': True, 'param_error': 0.01, 'seconds': 30.0},
+            {'seed': 3, 'n': 110, 'case': 1, 'category': 'none', 'truth': [], 'test': 'prbs', 'verdict': 'none',
+             'found': [], 'right': True, 'seconds': 50.0, 'doctor_jobs': 2},
+            {'seed': 4, 'n': 110, 'case': 2, 'category': 'none', 'truth': [], 'test': 'prbs', 'verdict': 'none',
+             'found': [], 'right': True, 'seconds': 50.0}]            # another seed's: not this bench's
+    (tmp_path / 'rows.jsonl').write_text(''.join(json.dumps(r) + '\n' for r in rows))
+    fd = claim_dir(tmp_path)                 # a bench still running on DIR does not stop a look at it
+    try:
+        assert main(['--cases', '110', '--seed', '3', '--keep', str(tmp_path), '--partial', '--markdown']) == 0
+    finally:
+        import os
+        os.close(fd)
+    out = capsys.readouterr().out
+    assert '**1.00** (1 of 1)' in out and '1-2 processes per diagnosis' in out
+    assert not list(tmp_path.glob('case*'))
+    assert main(['--cases', '110', '--seed', '5', '--keep', str(tmp_path), '--partial']) == 2
+    assert 'holds no case of --cases 110 --seed 5' in capsys.readouterr().err
+    assert main(['--cases', '110', '--keep', str(tmp_path / 'nothing'), '--partial']) == 2
+    assert 'no bench was kept' in capsys.readouterr().err
+
+
 def test_two_benches_do_not_share_a_keep_dir(tmp_path, capsys):
     """A second doctor-bench on the --keep DIR of a running one is refused at once, naming it (the two
     remade each other's half-written cases and wrote each other's rows as errors)."""
