@@ -608,6 +608,13 @@ def main(argv: list[str] | None = None) -> int:
             print('gmrt doctor-bench: --truth independent needs the gmrt_truth package (run make build)',
                   file=sys.stderr)
             return 2
+    if args.keep is not None and not args.partial:
+        try:
+            Path(args.keep).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            print(f'gmrt doctor-bench: --keep {args.keep}: cannot make the directory ({exc.strerror or exc}); '
+                  f'give a directory you can write', file=sys.stderr)
+            return 2
     if args.partial:
         if args.truth != 'independent' or args.keep is None:
             ap.error('--partial reads the rows of an independent-truth bench kept with --keep DIR')

@@ -434,3 +434,6 @@ def test_two_benches_do_not_share_a_keep_dir(tmp_path, capsys):
     finally:
         os.close(fd)
     os.close(claim_dir(tmp_path))              # free again once the first is done
+    (tmp_path / 'a_file').write_text('')
+    assert main(['--cases', '2', '--keep', str(tmp_path / 'a_file')]) == 2
+    assert '--keep' in capsys.readouterr().err
