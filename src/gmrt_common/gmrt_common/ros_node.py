@@ -387,6 +387,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
     an override the node does not declare is refused.
     """
     from gmrt_common.node_params import check_files, check_overrides, params_files
+    from gmrt_common.startup import mark_started
     import faulthandler
     import signal
     faulthandler.register(signal.SIGUSR1, all_threads=True)   # `kill -USR1 PID`: where is it stuck?
@@ -410,6 +411,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
     except Exception as exc:   # noqa: BLE001 - rcl's RCLError for arguments it cannot parse
         print(f'[{label}] cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
         return 2
+    mark_started()
     node = None
     try:
         node = factory()
