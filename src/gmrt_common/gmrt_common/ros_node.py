@@ -387,7 +387,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
     an override the node does not declare is refused.
     """
     from gmrt_common.node_params import check_files, check_overrides, params_files
-    from gmrt_common.startup import mark_started
+    from gmrt_common.startup import guarded, mark_started, spinning
+    from rclpy.signals import SignalHandlerOptions
     import faulthandler
     import signal
     faulthandler.register(signal.SIGUSR1, all_threads=True)   # `kill -USR1 PID`: where is it stuck?
@@ -407,32 +408,35 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
         print(f'[{label}] configuration error: {exc}', file=sys.stderr)
         return 2
     try:
-        rclpy.init(args=args)
+        # a guarded executable takes SIGINT/SIGTERM in its own thread (gmrt_common.startup); rclpy's
+        # handlers would never run there, and in the instant before mark_started() would take a SIGTERM
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO if guarded() else None)
     except Exception as exc:   # noqa: BLE001 - rcl's RCLError for arguments it cannot parse
         print(f'[{label}] cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
         return 2
     mark_started()
     node = None
     try:
-        node = factory()
-        if isinstance(node, GraphNode):
-            node.check_unknown_parameters()
-            files = ', '.join(GraphNode.params_docs) or 'overrides'
-            node.get_logger().info(f'up: {node.mode}, parameters from {files}; Ctrl-C stops it')
-        prof = None
-        if os.environ.get('GMRT_PROFILE_DIR'):
-            import cProfile
-            prof = cProfile.Profile()
-            prof.enable()
-        try:
-            if spin is not None:
-                spin(node)
-            else:
-                rclpy.spin(node)
-        finally:
-            if prof is not None:
-                prof.disable()
-                prof.dump_stats(os.path.join(os.environ['GMRT_PROFILE_DIR'], f'{node.get_name()}.prof'))
+        with spinning():                  # (a stop signal raises KeyboardInterrupt here, not in the cleanup)
+            node = factory()
+            if isinstance(node, GraphNode):
+                node.check_unknown_parameters()
+                files = ', '.join(GraphNode.params_docs) or 'overrides'
+                node.get_logger().info(f'up: {node.mode}, parameters from {files}; Ctrl-C stops it')
+            prof = None
+            if os.environ.get('GMRT_PROFILE_DIR'):
+                import cProfile
+                prof = cProfile.Profile()
+                prof.enable()
+            try:
+                if spin is not None:
+                    spin(node)
+                else:
+                    rclpy.spin(node)
+            finally:
+                if prof is not None:
+                    prof.disable()
+                    prof.dump_stats(os.path.join(os.environ['GMRT_PROFILE_DIR'], f'{node.get_name()}.prof'))
     except ConfigError as exc:
         print(f'[{getattr(node, "get_name", lambda: label)()}] configuration error: {exc}', file=sys.stderr)
         return 2
@@ -449,14 +453,13 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None, spin: C
         if node is not None:
             try:
                 node.on_shutdown()
-            except Exception:   # noqa: BLE001
+            except BaseException:   # noqa: BLE001 - a late KeyboardInterrupt must not skip the rest
                 pass
             try:
                 node.destroy_node()
-            except Exception:   # noqa: BLE001 - the context may be gone already
+            except BaseException:   # noqa: BLE001 - the context may be gone already
                 pass
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()        # (idempotent: the stop-signal thread may have shut it down already)
     return 0
 
 

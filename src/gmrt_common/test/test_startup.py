@@ -11,7 +11,7 @@ from gmrt_common.domain import reserve
 PRELUDE = r'''
 import sys
 sys.argv[0] = '/prefix/lib/pkg/x'           # as the node's executable
-from gmrt_common.startup import mark_started, quiet_interrupt
+from gmrt_common.startup import mark_started, quiet_interrupt, spinning
 quiet_interrupt('x')
 import os, signal, time
 '''
@@ -28,22 +28,38 @@ print('not stopped')
 
 WHILE_SPINNING = PRELUDE + r'''
 import rclpy
-rclpy.init()
+from rclpy.signals import SignalHandlerOptions
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)      # as run_node does when guarded
 mark_started()
-try:
-    os.kill(os.getpid(), signal.SIG{sig})
-    time.sleep(2.0)
-except BaseException:                        # the KeyboardInterrupt swallowed: the context still ends
-    pass
-t0 = time.monotonic()
-while rclpy.ok() and time.monotonic() - t0 < 60:
-    time.sleep(0.02)
-print('context ok' if rclpy.ok() else 'context shut down')
+with spinning():
+    try:
+        os.kill(os.getpid(), signal.SIG{sig})
+        time.sleep(2.0)
+    except BaseException:                    # the KeyboardInterrupt swallowed: the context still ends
+        pass
+    t0 = time.monotonic()
+    while rclpy.ok() and time.monotonic() - t0 < 60:
+        time.sleep(0.02)
+print('context ok' if rclpy.ok() else 'context shut down', flush=True)
+'''
+
+SECOND_SIGNAL = PRELUDE + r'''
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+mark_started()
+os.kill(os.getpid(), signal.SIGINT)          # not spinning: the context ends, the main thread goes on
+time.sleep(1.0)
+print('stopping', flush=True)
+os.kill(os.getpid(), signal.SIG{sig})        # a cleanup that takes too long: the second one ends it
+time.sleep(60)
+print('not stopped')
 '''
 
 NOT_THE_EXECUTABLE = r'''
-from gmrt_common.startup import quiet_interrupt
-quiet_interrupt('x')
+import types
+node_module = types.ModuleType('pkg.x_node')   # a node module imported (a test, the gmrt command), not run
+exec("from gmrt_common.startup import quiet_interrupt\nquiet_interrupt('x')", node_module.__dict__)
 import signal
 print(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])))
 '''
@@ -80,3 +96,26 @@ def test_a_stop_signal_while_spinning_shuts_the_context_down_even_if_swallowed(s
 def test_a_process_that_only_imports_a_node_module_keeps_its_signals():
     p = _run(NOT_THE_EXECUTABLE)
     assert p.returncode == 0 and p.stdout.strip() == '[]', p
+
+
+@pytest.mark.parametrize('sig, rc', [('INT', 130), ('TERM', -signal.SIGTERM)])
+def test_a_second_signal_while_stopping_ends_the_node_at_once(sig, rc):
+    pytest.importorskip('rclpy')
+    p = _run(SECOND_SIGNAL.replace('{sig}', sig))
+    assert p.returncode == rc and 'stopping' in p.stdout and 'not stopped' not in p.stdout, p
+    assert f'[x] SIG{sig} again while stopping: exiting now' in p.stderr, p
+
+
+def test_a_ctrl_c_still_ends_the_node_when_its_stderr_is_a_closed_pipe():
+    """`ros2 run ... |& head`: head has gone; the message cannot be written, the stop must still happen."""
+    r, w = os.pipe()
+    os.close(r)
+    lock = reserve(None, 'test_startup')
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain))
+        p = subprocess.run([sys.executable, '-c', WHILE_LOADING.replace('{sig}', 'INT')], stdout=subprocess.PIPE,
+                           stderr=w, text=True, timeout=120, env=env)
+    finally:
+        os.close(w)
+        lock.release()
+    assert p.returncode == 130 and 'not stopped' not in p.stdout, p
