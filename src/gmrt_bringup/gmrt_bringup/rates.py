@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 
@@ -25,15 +26,21 @@ _SKIP = ('/rosout', '/parameter_events')
 
 @dataclasses.dataclass
 class TopicRate:
-    """What one subscriber saw of a topic: count, sim-time span (s), rate (Hz), dropped messages."""
+    """What one subscriber saw of a topic: count, sim-time span (s), rate (Hz), dropped messages.
+
+    The publisher's grid is the greatest common divisor of the gaps between the stamps received
+    (integer ns), over the whole window: a subscriber that falls behind and sees only every second
+    message for a while still counts those as dropped (a running minimum of the gaps counted none
+    until it saw one single-period gap).
+    """
 
     topic: str
     msgtype: str
     received: int = 0
     first: float | None = None
     last: float | None = None
-    dropped: int = 0
-    _period: float | None = None
+    _gaps: dict = dataclasses.field(default_factory=dict)     # gap (ns) -> how often
+    _last_ns: int | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -41,14 +48,32 @@ class TopicRate:
             return float('nan')
         return (self.received - 1) / (self.last - self.first)
 
-    def add(self, t: float) -> None:
-        if self.last is not None and t > self.last:
-            gap = t - self.last
-            if self._period is None or gap < self._period:
-                self._period = gap
-            # more than one period between consecutive stamps: messages that never reached us
-            if self._period and gap > 1.5 * self._period:
-                self.dropped += int(round(gap / self._period)) - 1
+    @property
+    def period_ns(self) -> int:
+        """The stamp grid's period (ns); 0 before two stamps came."""
+        return math.gcd(*self._gaps) if self._gaps else 0
+
+    @property
+    def dropped(self) -> int:
+        """Messages missing from the stamp grid between the first and the last one received.
+
+        Stamps off any grid (their gaps' divisor under a quarter of the smallest gap) are counted
+        against the smallest gap, rounded."""
+        p, m = self.period_ns, min(self._gaps, default=0)
+        if not p:
+            return 0
+        if 4 * p < m:
+            return sum(max(0, round(g / m) - 1) * n for g, n in self._gaps.items())
+        return sum((g // p - 1) * n for g, n in self._gaps.items())
+
+    def add(self, t: float, t_ns: int | None = None) -> None:
+        """One message stamped `t` s (`t_ns`: the same stamp exactly, in ns)."""
+        t_ns = int(round(t * 1e9)) if t_ns is None else int(t_ns)
+        if self._last_ns is not None and t_ns > self._last_ns:
+            gap = t_ns - self._last_ns
+            self._gaps[gap] = self._gaps.get(gap, 0) + 1
+        if self._last_ns is None or t_ns > self._last_ns:
+            self._last_ns = t_ns
         self.first = t if self.first is None else min(self.first, t)
         self.last = t if self.last is None else max(self.last, t)
         self.received += 1
@@ -98,7 +123,7 @@ def measure_rates(duration: float = 10.0, depth: int = 100, wait: float = 30.0,
                 def cb(msg, rec=rec):
                     st = msg.header.stamp if hasattr(msg, 'header') else getattr(msg, 'clock', None)
                     if st is not None:
-                        rec.add(st.sec + st.nanosec * 1e-9)
+                        rec.add(st.sec + st.nanosec * 1e-9, st.sec * 1_000_000_000 + st.nanosec)
                 node.create_subscription(cls, name, cb, qos)
 
         t1 = last_look = time.monotonic()
