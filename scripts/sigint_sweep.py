@@ -23,23 +23,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _loading(pid: int) -> bool:
-    try:
-        return 'lib/gmrt_plant/plant' in Path(f'/proc/{pid}/cmdline').read_text() and \
-            '_multiarray_umath' in Path(f'/proc/{pid}/maps').read_text()
-    except OSError:
-        return False
-
-
 def one(delay: float, sig: int, log: Path) -> tuple[int | None, float]:
     from gmrt_common.domain import reserve
+    from gmrt_common.startup import loading
     with reserve(None, 'sigint_sweep') as lock, open(log, 'w') as fh:
         env = dict(os.environ, ROS_DOMAIN_ID=str(lock.domain))
         p = subprocess.Popen([str(ROOT / 'bin' / 'ros2'), 'run', 'gmrt_plant', 'plant', '--ros-args',
                               '--params-file', str(ROOT / 'config' / 'azimuth.yaml')],
                              stdout=fh, stderr=subprocess.STDOUT, env=env)
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and p.poll() is None and not _loading(p.pid):
+        while time.monotonic() - t0 < 120 and p.poll() is None and not loading(p.pid, 'lib/gmrt_plant/plant'):
             time.sleep(0.005)
         time.sleep(delay)
         p.send_signal(sig)

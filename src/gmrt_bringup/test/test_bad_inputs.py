@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from gmrt_common.startup import loading
+
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / 'config'
 AZ = CONFIG / 'azimuth.yaml'
@@ -467,14 +469,6 @@ def test_a_dead_node_is_named_with_why():
     assert 'segmentation fault' in exit_reason(-11)
 
 
-def _loading(pid: int) -> bool:
-    try:
-        return 'lib/gmrt_plant/plant' in Path(f'/proc/{pid}/cmdline').read_text() and \
-            '_multiarray_umath' in Path(f'/proc/{pid}/maps').read_text()
-    except OSError:
-        return False
-
-
 def _node_stops_cleanly(sig: int, delay: float, tmp_path: Path) -> tuple[int, str]:
     log = tmp_path / f'node-{sig}-{delay}.log'
     with open(log, 'w') as fh:
@@ -486,7 +480,7 @@ def _node_stops_cleanly(sig: int, delay: float, tmp_path: Path) -> tuple[int, st
                 time.sleep(0.2)
             time.sleep(1.0)
         else:                  # while it loads: the node's python has started on its imports (numpy is in)
-            while time.monotonic() - t0 < 120 and p.poll() is None and not _loading(p.pid):
+            while time.monotonic() - t0 < 120 and p.poll() is None and not loading(p.pid, 'lib/gmrt_plant/plant'):
                 time.sleep(0.02)
             time.sleep(delay)
         p.send_signal(sig)

@@ -32,10 +32,23 @@ import signal
 import sys
 import threading
 
-__all__ = ['guarded', 'mark_started', 'quiet_interrupt', 'spinning']
+__all__ = ['guarded', 'loading', 'mark_started', 'quiet_interrupt', 'spinning']
 
 _STOP = (signal.SIGINT, signal.SIGTERM)
 _state = {'guarded': False, 'started': False, 'spinning': False, 'name': 'node'}
+
+
+def loading(pid: int, executable: str) -> bool:
+    """True if process `pid` runs `executable` (a path fragment, e.g. 'lib/gmrt_plant/plant') and its
+    python has started on the imports (numpy is in): the window a Ctrl-C at start-up lands in."""
+    try:
+        with open(f'/proc/{pid}/cmdline') as fh:
+            if executable not in fh.read():
+                return False
+        with open(f'/proc/{pid}/maps') as fh:
+            return '_multiarray_umath' in fh.read()
+    except OSError:
+        return False
 
 
 def guarded() -> bool:
