@@ -66,7 +66,7 @@ from .objective import Objective
 from .replay import Prediction
 
 __all__ = ['Hypothesis', 'score_fits', 'pick', 'nrmse', 'signal_nrmse', 'distinguishable',
-           'ALPHA', 'MIN_GAIN', 'BIG_GAIN', 'Z_BIG', 'Z_STRONG', 'RUNNER_UP', 'TIE']
+           'ALPHA', 'MIN_GAIN', 'BIG_GAIN', 'Z_BIG', 'Z_STRONG', 'RUNNER_UP', 'TIE', 'IN_LOOP_SENSORS']
 
 ALPHA = 0.01
 MIN_GAIN = 0.02
@@ -75,6 +75,13 @@ Z_BIG = 2.33
 Z_STRONG = 10.0
 RUNNER_UP = 0.5
 TIE = 0.01
+#: sensor errors inside a loop that a change of the plant mimics: the MCC's current loop regulates the
+#: sensed current, so the motor carries 1/gain of what it was asked and the DAQ reads the sensed one. On a
+#: recording that does not excite the current loop's own dynamics (a ramp, tracking in gusts) that is a
+#: change of K_t (bench seed 1 case 82: a K_t 27 % low and a current sense 36 % high fit the held-out
+#: blocks to 1e-5, Wilcoxon p = 0.19): the motor's change, the one the seed reports in the field (2.3.3:
+#: old motors' K_t moves with servicing), is named and the sensor listed as indistinguishable
+IN_LOOP_SENSORS = frozenset({'current_sense_gain/loop'})
 
 
 @dataclasses.dataclass
@@ -246,14 +253,21 @@ def pick(hyps: list[Hypothesis], obj: Objective, exclude: set | None = None) -> 
                     b.notes.append(f'the form {h.form!r} ({h.acts_at}) fits the held-out data as well '
                                    f'(Wilcoxon p = {pv:.2g}): this recording cannot tell the two apart')
     reps = _order(list(best_of.values()))
-    # parsimony: a simpler family within TIE of the leader that the blocks cannot tell apart leads
+    # parsimony: a simpler family within TIE of the leader that the blocks cannot tell apart leads; with
+    # as many parameters, a change of the plant leads a sensor error inside a loop (IN_LOOP_SENSORS)
     if len(reps) > 1 and reps[0].claimable:
         lead = reps[0]
         for h in reps[1:]:
-            if h.claimable and h.k < lead.k and h.gain >= lead.gain - TIE \
-                    and distinguishable(obj, lead.fit, h.fit) >= ALPHA:
+            if not (h.claimable and h.gain >= lead.gain - TIE):
+                continue
+            simpler = h.k < lead.k
+            plainer = h.k == lead.k and lead.key in IN_LOOP_SENSORS and h.key not in IN_LOOP_SENSORS
+            if (simpler or plainer) and distinguishable(obj, lead.fit, h.fit) >= ALPHA:
                 h.notes.append(f'preferred to {lead.effect} ({lead.k} parameters): as good on held-out data '
-                               f'with {h.k}')
+                               f'with {h.k}' if simpler else
+                               f'preferred to {lead.key}, which fits the held-out data as well: a sensor error '
+                               f'inside a loop changes both what the loop regulates and what the DAQ reads, and '
+                               f'this recording shows nothing that only the sensor would explain')
                 reps.remove(h)
                 reps.insert(0, h)
                 break
