@@ -211,7 +211,7 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
     p = load_params(config)
     case = gmrt_truth.Case.from_json(case_json)
     bag = Path(workdir) / f'case{i:03d}'
-    truth = gmrt_truth.simulate_case(case, config, str(bag))
+    truth = gmrt_truth.simulate_case(case, config, str(bag), visibility=True)
     t0 = time.monotonic()
     rec = read_recording(bag, motor_only=p.sim.load == 'motor_only')
     d = diagnose(rec, p, jobs=doctor_jobs)
@@ -225,7 +225,10 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
            'truth_describe': '; '.join(e['description'] for e in truth['effects'] + truth.get('out_of_library', [])),
            'test': truth.get('test_kind'), 'verdict': d.verdict, 'found': [f"{e['effect']}/{e['form']}" for e in found],
            'explained_share': js.get('explained_share'), 'seconds': seconds, 'simulations': d.n_sims,
-           'doctor_jobs': doctor_jobs, 'truth_seconds': truth.get('seconds')}
+           'doctor_jobs': doctor_jobs, 'truth_seconds': truth.get('seconds'),
+           # each effect's signature in the recording (oracle snr, best channel; gmrt_truth.visibility)
+           'visibility': {v['effect']: round(v['best_snr'], 2) for v in truth.get('visibility', [])}}
+    row['visible'] = all(v['visible'] for v in truth.get('visibility', []))
     cat = truth['category']
     if cat == 'single':
         row['right'] = d.verdict == tf[0]
@@ -268,6 +271,9 @@ def summarize_independent(rows: list[dict]) -> dict:
     return {
         'truth': 'independent', 'cases': len(rows),
         'top1_accuracy': rate(by_cat['single']), 'null_none_rate': rate(by_cat['none']),
+        # over the single effects with a signature (rows made before it was recorded count as visible)
+        'top1_visible': rate([r for r in by_cat['single'] if r.get('visible', True)]),
+        'invisible': [r['case'] for r in rows if not r.get('visible', True)],
         'median_param_error': float(np.median(errs)) if errs else None,
         'param_within_5pct': float(np.mean(np.asarray(errs) <= 0.05)) if errs else None,
         'two_effect_both_rate': rate(by_cat['two']),
@@ -456,6 +462,7 @@ def _jobs(s: dict) -> str:
 
 
 def _print_independent(s: dict, stream=sys.stdout) -> None:
+    from gmrt_truth.visibility import VISIBLE_SNR
     def pct(x):
         return 'n/a' if x is None else f'{100 * x:.1f} %'
     print(f"doctor-bench (independent truth): {s['cases']} cases", file=stream)
@@ -467,6 +474,8 @@ def _print_independent(s: dict, stream=sys.stdout) -> None:
     for fam, v in s['confusion'].items():
         print(f"  {fam:24s} " + ', '.join(f'{k} {n}' for k, n in sorted(v.items(), key=lambda x: -x[1])), file=stream)
     print(f"top-1 accuracy (single effects, all forms): {pct(s['top1_accuracy'])}", file=stream)
+    print(f"  over the visible ones (signature snr >= {VISIBLE_SNR:g}): {pct(s['top1_visible'])}; "
+          f"invisible cases: {', '.join(map(str, s['invisible'])) or 'none'}", file=stream)
     print(f"null cases answered none:                  {pct(s['null_none_rate'])}", file=stream)
     print(f"median parameter error (right verdicts):   {pct(s['median_param_error'])}"
           f"  ({pct(s['param_within_5pct'])} within 5 %)", file=stream)
@@ -479,14 +488,27 @@ def _print_independent(s: dict, stream=sys.stdout) -> None:
     for r in s['rows']:
         if not r['right']:
             print(f"  case {r['case']} [{r['category']}, {r['test']}]: {r['truth_describe'] or 'nothing'} -> "
-                  f"{r['verdict']} (found {', '.join(r['found']) or 'nothing'})", file=stream)
+                  f"{r['verdict']} (found {', '.join(r['found']) or 'nothing'}){_snr(r)}", file=stream)
+
+
+def _snr(r: dict) -> str:
+    """' [signature snr ...]' of a row's effects (rows made before it was recorded: '')."""
+    v = r.get('visibility')
+    if not v:
+        return ''
+    return ' [signature snr ' + ', '.join(f'{x:.3g}' for x in v.values()) + ']'
 
 
 def markdown_independent(s: dict) -> str:
     """The README's tables of an independent-truth bench: the figures against their targets, accuracy
     by family and form, and every miss."""
+    from gmrt_truth.visibility import VISIBLE_SNR
     def cnt(cat):
         rs = [r for r in s['rows'] if r['category'] == cat]
+        return f"{sum(r['right'] for r in rs)} of {len(rs)}"
+
+    def cnt_visible():
+        rs = [r for r in s['rows'] if r['category'] == 'single' and r.get('visible', True)]
         return f"{sum(r['right'] for r in rs)} of {len(rs)}"
 
     def num(x, fmt='.2f'):
@@ -496,6 +518,8 @@ def markdown_independent(s: dict) -> str:
     within = num(None if s['param_within_5pct'] is None else 100 * s['param_within_5pct'], '.0f')
     out = ['| key | target | measured |', '|---|---|---|',
            f"| `top1_accuracy` (single effects, all forms) | >= 0.95 | **{num(s['top1_accuracy'])}** ({cnt('single')}) |",
+           f"| (top-1 over the visible ones, signature snr >= {VISIBLE_SNR:g}) | | {num(s['top1_visible'])} "
+           f"({cnt_visible()}; invisible: {', '.join(map(str, s['invisible'])) or 'none'}) |",
            f"| `null_none_rate` | >= 0.95 | **{num(s['null_none_rate'])}** ({cnt('none')}) |",
            f"| `median_param_error` (truth's physical parameter, measured on the truth) | <= 0.05 | "
            f"**{num(s['median_param_error'], '.4f')}** ({within} % of right verdicts within 5 %) |",
@@ -512,7 +536,7 @@ def markdown_independent(s: dict) -> str:
     misses = [r for r in s['rows'] if not r['right']]
     out += ['', 'The misses: ' + ('; '.join(
         f"case {r['case']} ({r['test']}): {', '.join(r['truth']) or 'null'} -> `{r['verdict']}`"
-        + (f" (found {', '.join(r['found'])})" if r['found'] else '') for r in misses) or 'none') + '.']
+        + (f" (found {', '.join(r['found'])})" if r['found'] else '') + _snr(r) for r in misses) or 'none') + '.']
     return '\n'.join(out) + '\n'
 
 

@@ -383,13 +383,20 @@ def test_bench_markdown_tables_from_rows():
             {'case': 1, 'category': 'none', 'truth': [], 'test': 'prbs', 'verdict': 'inertia',
              'found': ['inertia/motor'], 'right': False, 'seconds': 50.0},
             {'case': 2, 'category': 'two', 'truth': ['backlash/gearbox', 'delay/computation'], 'test': 'prbs',
-             'verdict': 'backlash', 'found': ['backlash/mesh'], 'right': False, 'one_of_two': True, 'seconds': 90.0}]
-    md = markdown_independent(summarize_independent(rows))
-    assert '| `top1_accuracy` (single effects, all forms) | >= 0.95 | **1.00** (1 of 1) |' in md
+             'verdict': 'backlash', 'found': ['backlash/mesh'], 'right': False, 'one_of_two': True, 'seconds': 90.0},
+            {'case': 3, 'category': 'single', 'truth': ['backlash/bull_gear'], 'test': 'position_ramp',
+             'verdict': 'none', 'found': [], 'right': False, 'seconds': 20.0,
+             'visibility': {'backlash/bull_gear': 0.0}, 'visible': False}]
+    s = summarize_independent(rows)
+    assert s['top1_accuracy'] == 0.5 and s['top1_visible'] == 1.0 and s['invisible'] == [3]
+    md = markdown_independent(s)
+    assert '| `top1_accuracy` (single effects, all forms) | >= 0.95 | **0.50** (1 of 2) |' in md
+    assert '| (top-1 over the visible ones, signature snr >= 5) | | 1.00 (1 of 1; invisible: 3) |' in md
+    assert 'case 3 (position_ramp): backlash/bull_gear -> `none` [signature snr 0]' in md
     assert '**0.00** (0 of 1; one of the two found in 1 of 1)' in md
     assert '| delay | tacho_feedback 1/1 |' in md
     assert 'case 1 (prbs): null -> `inertia` (found inertia/motor)' in md
-    assert '**50** (max 90; 1 process per diagnosis)' in md
+    assert '**40** (max 90; 1 process per diagnosis)' in md
 
 
 def test_bench_partial_reads_the_kept_rows_only(tmp_path, capsys):

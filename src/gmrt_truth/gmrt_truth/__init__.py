@@ -24,7 +24,8 @@ API (stable; the doctor's bench calls exactly this)::
   JSON-able dataclass (``to_json`` / ``from_json``): ``effects`` [{family, form,
   params, description}], ``test`` (kind, duration, specs, initial condition),
   ``daq`` (rate, noise, mains, skew, sample convention, offsets), ``seed``.
-* ``simulate_case(case, config_path, bag_path) -> dict``, the truth::
+* ``simulate_case(case, config_path, bag_path, visibility=False) -> dict``, the truth
+  (with ``visibility``: each effect's signature against the DAQ noise, :mod:`.visibility`)::
 
       {'category', 'effects': [{'family', 'form', 'description', 'where', 'doctor_form',
                                 'physical': {name: value}, 'params': {...}}],

@@ -100,17 +100,22 @@ def run_case(case: Case, config_path: str):
     return truth, rec, run
 
 
-def simulate_case(case: Case, config_path: str, bag_path: str) -> dict:
+def simulate_case(case: Case, config_path: str, bag_path: str, visibility: bool = False) -> dict:
     """Simulate `case` on the axis of `config_path`, write the bag to `bag_path` (atomically),
     and return the truth: {'effects': [{family, form, description, physical, params}],
     'out_of_library': [...], 'test', 'daq', 'seconds', ...} (see the package docstring).
-    `case` may also be the dict of a Case (``json.loads(case.to_json())``)."""
+    `case` may also be the dict of a Case (``json.loads(case.to_json())``). `visibility`: add
+    'visibility', each effect's signature against the noise (:mod:`gmrt_truth.visibility`; one
+    more simulation per effect)."""
     t0 = time.perf_counter()
     if isinstance(case, dict):          # a case read back from JSON
         case = Case(**case)
     if Path(bag_path).exists():
         raise FileExistsError(f'{bag_path} exists already; give a new bag path')
     truth, rec, _ = run_case(case, config_path)
+    if visibility:
+        from .visibility import signatures
+        truth['visibility'] = signatures(case, config_path, full=rec)
     write_bag(bag_path, rec, _scenario(case), TEST_KIND[case.test['kind']])
     truth['bag'] = str(Path(bag_path))
     truth['seconds'] = time.perf_counter() - t0

@@ -122,3 +122,18 @@ def test_cli_writes_a_bag_and_refuses_bad_input(cfg, tmp_path):
                         str(tmp_path / 'x')], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and r.stderr.count('\n') == 1 and 'unknown family' in r.stderr
     assert not (tmp_path / 'x').exists()
+
+
+def test_visibility_is_the_effects_signature_against_the_noise(cfg):
+    from gmrt_truth.visibility import VISIBLE_SNR, signatures
+    plan = draw_bench(110, 1)
+    # bench seed 1 case 90: a bull-gear backlash on a gust-tracking run whose wind never reverses the
+    # mesh torque: the dish stays on one flank, the recording is the nominal one to the bit
+    (hidden,) = signatures(_short(plan[90], 10.0), cfg)
+    assert hidden['effect'] == 'backlash/bull_gear'
+    assert hidden['best_snr'] == 0.0 and not hidden['visible']
+    # case 91: a brush drop on a staircase, seen in the tacho at each current reversal
+    (seen,) = signatures(_short(plan[91], 10.0), cfg)
+    assert seen['effect'] == 'motor_resistance/brush_drop'
+    assert seen['visible'] and seen['best_snr'] > 4 * VISIBLE_SNR
+    assert set(seen['snr']) == {'V_tacho', 'I_a', 'V_cmd', 'encoder'}
