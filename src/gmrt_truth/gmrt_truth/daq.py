@@ -38,7 +38,9 @@ def _adc(x: np.ndarray, fs: float) -> np.ndarray:
 
 def _reader(t: np.ndarray, y: np.ndarray, convention: str, period: float):
     """f(times) -> the channel value at those instants (instantaneous) or its mean over the
-    preceding period (averaged); before t[0] the signal holds its first value."""
+    preceding period (averaged); before t[0] the signal holds its first value, after t[-1] its
+    last (a channel read with skew past the run's end: held, not averaged with zeros, which made
+    the last sample of an averaged channel read 42 % of its value, bench seed 1 case 103)."""
     if convention == 'instantaneous':
         return lambda tau: np.interp(tau, t, y)
     c = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
@@ -46,7 +48,8 @@ def _reader(t: np.ndarray, y: np.ndarray, convention: str, period: float):
     def integral(tau):
         tau = np.asarray(tau, dtype=float)
         before = np.minimum(tau - t[0], 0.0) * y[0]
-        return np.interp(tau, t, c) + before
+        after = np.maximum(tau - t[-1], 0.0) * y[-1]
+        return np.interp(tau, t, c) + before + after
 
     return lambda tau: (integral(tau) - integral(tau - period)) / period
 

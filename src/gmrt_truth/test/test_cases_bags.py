@@ -137,3 +137,14 @@ def test_visibility_is_the_effects_signature_against_the_noise(cfg):
     assert seen['effect'] == 'motor_resistance/brush_drop'
     assert seen['visible'] and seen['best_snr'] > 4 * VISIBLE_SNR
     assert set(seen['snr']) == {'V_tacho', 'I_a', 'V_cmd', 'encoder'}
+
+
+def test_an_averaging_daq_read_past_the_run_holds_the_last_value():
+    from gmrt_truth.daq import _reader
+    t = np.linspace(0.0, 1.0, 2001)
+    y = np.full(t.size, 2.0)
+    period = 0.004
+    for conv in ('averaged', 'instantaneous'):
+        read = _reader(t, y, conv, period)
+        # the last sample of a channel read 1 ms late (skew) averages a period that ends past the run
+        assert read(np.array([0.5, 1.0 + 0.001, 1.0 + period])) == pytest.approx([2.0, 2.0, 2.0], abs=1e-12)
