@@ -176,7 +176,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         ln = mains_lines(rec, pred)
         sg = noise_floors(rec, pred, ln)
         ob = Objective(rec, sg, split, ln)
-        return pred, ln, sg, ob, _weigh(ob, rp, p, pred)
+        edges = _weigh(ob, rp, p, pred)
+        glitches.clear()
+        glitches.update(ob.mask_glitches(pred))
+        return pred, ln, sg, ob, edges
+
+    glitches: dict = {}
 
     nominal, lines, sigma, obj, edges = against_nominal()
     if _wind_samples(rp, p, obj, nominal) != 'held':
@@ -189,6 +194,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         nominal, lines, sigma, obj, edges = against_nominal()
     nuisance = {'noise_floor': sigma, 'edge_samples': edges, 'sample_convention': dict(rp.convention),
                 'mains': {n: {'f_hz': m.f, 'harmonics': list(m.harmonics)} for n, m in lines.items()}}
+    if glitches:
+        nuisance['glitches_s'] = dict(glitches)
+        notes.append('DAQ glitches not compared (one sample off its neighbours by more than '
+                     f'{Objective.GLITCH:g} noise floors, the model smooth there): '
+                     + '; '.join(f'{n} at {", ".join(f"{x:.4g}" for x in ts[:5])} s'
+                                 + (f' and {len(ts) - 5} more' if len(ts) > 5 else '') for n, ts in glitches.items()))
     if rec.wind is not None:
         nuisance['wind_samples'] = rp.wind_samples
     if rec.loop == 'position':

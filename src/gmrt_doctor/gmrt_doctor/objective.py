@@ -103,6 +103,51 @@ class Objective:
         self.heldout_blocks = ho
         self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
 
+    # --------------------------------------------------------- DAQ glitches
+    #: a sample whose residual stands this many noise floors off its neighbours' (which agree with each
+    #: other to GLITCH / 5), where the recording jumps there and back and the model runs smooth, is a
+    #: glitch of the DAQ, not of the servo
+    GLITCH = 25.0
+
+    def mask_glitches(self, pred: Prediction) -> dict[str, list[float]]:
+        """Take the isolated one-sample glitches of the analog channels out of every comparison (a
+        spike, a partial last sample of an averaging converter: the servo's signals pass analog
+        filters and inertias, none jumps for one sample and back); returns their times per channel."""
+        rho = self.rho(pred)
+        out = {}
+        g = self.GLITCH
+        for n in self.names:
+            if n in ('encoder', 'demand') or rho[n].size < 5:
+                continue
+            s = self.sigma[n]
+            r = rho[n] / self.w[n]                     # the residual in signal units
+            y = self.y[n]
+            yh, _ = self.align(n, pred.analog[n], pred.fine.get(n))
+            d2 = np.zeros(y.size)
+            d2[1:-1] = np.abs(yh[:-2] - 2.0 * yh[1:-1] + yh[2:])
+            calm = np.convolve(d2 < g / 5.0 * s, np.ones(3), mode='same') == 3    # the model smooth around
+            bad = np.zeros(y.size, bool)
+            up, down = y[1:-1] - y[:-2], y[1:-1] - y[2:]
+            bad[1:-1] = ((np.abs(r[1:-1] - 0.5 * (r[:-2] + r[2:])) > g * s)
+                         & (np.abs(r[:-2] - r[2:]) < g / 5.0 * s)
+                         & (up * down > 0) & (np.minimum(np.abs(up), np.abs(down)) > 0.5 * g * s))
+            # the first and last samples have one neighbour: the two next to them must agree
+            for i, j, k in ((0, 1, 2), (y.size - 1, y.size - 2, y.size - 3)):
+                bad[i] = abs(r[i] - r[j]) > g * s and abs(r[j] - r[k]) < g / 5.0 * s
+            calm[[0, -1]] = d2[[1, -2]] < g / 5.0 * s
+            bad &= calm & self.mask[n]['all']
+            bad &= np.convolve(bad.astype(int), np.ones(5, int), mode='same') == 1    # alone within 2 samples
+            if bad.any():
+                out[n] = [float(x) for x in self.t[n][bad]]
+                for part in self.mask[n]:
+                    self.mask[n][part] = self.mask[n][part] & ~bad
+        if out:
+            self._w2.clear()
+            ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
+            self.heldout_blocks = ho
+            self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
+        return out
+
     # --------------------------------------------------------- model encoder
     def encoder(self, pred: Prediction) -> np.ndarray | None:
         """The model's encoder readings, with the sub-count offset at t = 0 chosen on the training ticks

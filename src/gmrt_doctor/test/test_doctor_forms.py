@@ -360,3 +360,21 @@ def test_a_coarser_encoder_left_alone_above_its_floor_is_tried(tmp_path, azimuth
                  jobs=2, max_effects=2)
     assert [e.hypothesis.key for e in d.effects] == ['coulomb_friction/stribeck', 'quantization/encoder'], d.rounds
     assert d.effects[1].params['encoder_bits'] == 15
+
+
+def test_a_one_sample_daq_glitch_is_not_a_mismatch(azimuth, monkeypatch):
+    """A one-sample spike (or a partial last sample of an averaging converter: bench seed 1 case 103,
+    a null, came back `unexplained` from its last V_tacho sample) is named and not compared."""
+    from gmrt_doctor.diagnose import diagnose
+    from gmrt_doctor.objective import Objective
+    from gmrt_doctor.truth import synthesize
+    rec = synthesize(azimuth, 'velocity_step', np.random.default_rng(4))
+    i = int(np.searchsorted(rec.t, 7.3))
+    rec.analog['V_tacho'][i] += 0.5               # about 100 noise floors, one sample
+    lib = _lib('inertia', 'delay')
+    d = diagnose(rec, azimuth, candidates=lib, max_effects=1)
+    assert d.verdict == 'none', d.remainder
+    assert d.nuisance['glitches_s'] == {'V_tacho': [pytest.approx(rec.t[i])]}
+    assert any('DAQ glitches not compared' in n for n in d.notes)
+    monkeypatch.setattr(Objective, 'GLITCH', math.inf)       # compared, the spike alone is a mismatch
+    assert diagnose(rec, azimuth, candidates=lib, max_effects=1).verdict != 'none'
