@@ -435,7 +435,8 @@ def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, 
                                                           for n in obj.names if obj.t[n].size > 1})
     if mode is not None:
         remainder['unmodelled_mode'] = mode
-        remainder['note'] = (f'{", ".join(e.hypothesis.key for e in effects)} explain {100 * share:.0f} % of the '
+        remainder['note'] = (f'{", ".join(e.hypothesis.key for e in effects)} '
+                             f'explain{"s" if len(effects) == 1 else ""} {100 * share:.0f} % of the '
                              f'mismatch, but what remains in {mode["signal"]} is a resonance at {mode["f_hz"]:.2f} Hz '
                              f'({mode["peak_db"]:.0f} dB over the floor, {100 * mode["share"]:.0f} % of its excess), '
                              f'far from every mode of the model '
