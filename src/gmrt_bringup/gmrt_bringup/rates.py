@@ -37,14 +37,23 @@ class TopicRate:
     topic: str
     msgtype: str
     received: int = 0
-    first: float | None = None
-    last: float | None = None
     _gaps: dict = dataclasses.field(default_factory=dict)     # gap (ns) -> how often
+    _first_ns: int | None = None                              # earliest and latest stamps (ns)
     _last_ns: int | None = None
 
     @property
+    def first(self) -> float | None:
+        """The earliest stamp received (s)."""
+        return None if self._first_ns is None else self._first_ns * 1e-9
+
+    @property
+    def last(self) -> float | None:
+        """The latest stamp received (s)."""
+        return None if self._last_ns is None else self._last_ns * 1e-9
+
+    @property
     def rate_hz(self) -> float:
-        if self.received < 2 or not self.last or self.last <= self.first:
+        if self.received < 2 or self._last_ns <= self._first_ns:
             return float('nan')
         return (self.received - 1) / (self.last - self.first)
 
@@ -74,8 +83,8 @@ class TopicRate:
             self._gaps[gap] = self._gaps.get(gap, 0) + 1
         if self._last_ns is None or t_ns > self._last_ns:
             self._last_ns = t_ns
-        self.first = t if self.first is None else min(self.first, t)
-        self.last = t if self.last is None else max(self.last, t)
+        if self._first_ns is None or t_ns < self._first_ns:
+            self._first_ns = t_ns
         self.received += 1
 
     def as_dict(self) -> dict:
