@@ -196,13 +196,51 @@ def recorded_inputs(bag: dict, rates, skipped: Skipped | None = None) -> dict:
 
 
 def safety_lines(run: dict, label: str) -> list[str]:
-    """'label: final limit LOW tripped ... at t = 1.310 s ...' per interlock bit a run's plant/state shows."""
-    from gmrt_plant.interlocks import interlock_events
+    """'label: final limit LOW tripped ... at t = 1.310 s ...' per interlock bit the run shows.
+
+    Latched trips are read off plant/state; the bits of one exchange interval (a current-limit hit, an
+    input fault) off plant/measurement too, where every interval is (plant/state at 100 Hz shows only
+    every second one: an 80 A hit of one interval fell between its samples). Measurements sharing a
+    stamp with another (a second publisher on the topic) are not read."""
+    from gmrt_plant.interlocks import LATCHED, interlock_events
+    ev = {}
     st = run.get('plant/state')
-    if st is None or 'interlock' not in st:
-        return []
-    ev = interlock_events(st['t'], st['interlock'], st.get('theta_c'))
-    return [f'{label}: {e.text()}' for e in ev]
+    if st is not None and 'interlock' in st:
+        ev = {e.bit: e for e in interlock_events(st['t'], _bits(st['interlock']), st.get('theta_c'))}
+    me = run.get('plant/measurement')
+    if me is not None and 'interlock' in me and len(me['t']):
+        t = np.asarray(me['t'], float)
+        ns = np.round(t * 1e9).astype(np.int64)
+        _, inv, cnt = np.unique(ns, return_inverse=True, return_counts=True)
+        alone = cnt[inv] == 1
+        bits = _bits(me['interlock'])
+        ang = me.get('encoder_angle')
+        ang = None if ang is None else _floats(ang)
+        for e in interlock_events(t[alone], bits[alone], None if ang is None else ang[alone]):
+            if not e.bit & LATCHED and (e.bit not in ev or e.t < ev[e.bit].t):
+                ev[e.bit] = e
+    return [f'{label}: {ev[b].text()}' for b in sorted(ev, key=lambda b: (ev[b].t, b))]
+
+
+def _bits(a) -> np.ndarray:
+    """An interlock column as integers (a malformed row reads 0)."""
+    try:
+        return np.asarray(a, dtype=np.int64).ravel()
+    except (TypeError, ValueError, OverflowError):
+        out = []
+        for x in a:
+            try:
+                out.append(int(x))
+            except (TypeError, ValueError, OverflowError):
+                out.append(0)
+        return np.asarray(out, dtype=np.int64)
+
+
+def _floats(a) -> np.ndarray | None:
+    try:
+        return np.asarray(a, dtype=float).ravel()
+    except (TypeError, ValueError):
+        return None
 
 
 def has_trip(run: dict) -> bool:

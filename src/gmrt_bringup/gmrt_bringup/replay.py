@@ -105,17 +105,22 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
         common, ia, ib = common[keep], ia[keep], ib[keep]
         if not common.size or va.shape[1:] != vb.shape[1:]:
             continue
+        # of several messages with one stamp on either side (a second publisher), the one closest to the
+        # other run's is compared: the graph's own when it is among them
         if ta.size - np.unique(ta).size:
             ia = _closest(ta, va, common, vb[ib])
+        if tb.size - np.unique(tb).size:
+            ib = _closest(tb, vb, common, va[ia])
         va, vb = va[ia], vb[ib]
-        d = (vb - va).reshape(len(common), -1)
-        both_nan = (np.isnan(va) & np.isnan(vb)).reshape(len(common), -1)
-        d = np.where(both_nan, 0.0, d)
-        absd = np.where(np.isnan(d), np.inf, np.abs(d)).max(axis=1)
-        nz = np.nonzero(absd > 0)[0]
-        finite = np.isfinite(d)
-        rms = float(np.sqrt(np.mean(d[finite] ** 2))) if finite.any() else 0.0
-        scale = float(np.sqrt(np.nanmean(va ** 2))) if np.isfinite(va).any() else 0.0
+        with np.errstate(over='ignore', invalid='ignore'):      # 1e300 against a number is a difference
+            d = (vb - va).reshape(len(common), -1)
+            both_nan = (np.isnan(va) & np.isnan(vb)).reshape(len(common), -1)
+            d = np.where(both_nan, 0.0, d)
+            absd = np.where(np.isnan(d), np.inf, np.abs(d)).max(axis=1)
+            nz = np.nonzero(absd > 0)[0]
+            finite = np.isfinite(d)
+            rms = float(np.sqrt(np.mean(d[finite] ** 2))) if finite.any() else 0.0
+            scale = float(np.sqrt(np.nanmean(va ** 2))) if np.isfinite(va).any() else 0.0
         rows.append({'topic': topic, 'field': field, 'unit': unit, 'n': int(common.size),
                      'max_abs': float(absd.max()), 'rms': rms,
                      'rms_a': scale, 'rel_rms': rms / scale if scale > 0 else 0.0,

@@ -1,0 +1,53 @@
+"""What replay and compare read off a recorded run: limit hits, second publishers (no graph)."""
+import math
+
+import numpy as np
+
+from gmrt_bringup.bag_inputs import has_trip, safety_lines
+from gmrt_bringup.replay import compare_results
+from gmrt_plant.interlocks import INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_LOW
+
+
+def _run(n=2001, hit_at=601):
+    """A 10 s run: plant/measurement every 5 ms, plant/state every 10 ms (the graph's rates)."""
+    t = np.arange(n) * 0.005
+    bits = np.zeros(n, np.int64)
+    bits[hit_at] = INTERLOCK_CURRENT_LIMIT                  # one exchange interval, on an odd sample
+    ts = t[::2]
+    return {'plant/measurement': {'t': t, 'interlock': bits, 'encoder_angle': np.full(n, math.radians(2.0))},
+            'plant/state': {'t': ts, 'interlock': bits[::2], 'theta_c': np.full(ts.size, math.radians(2.0))}}
+
+
+def test_a_current_limit_hit_of_one_interval_is_named():
+    # `gmrt up ... position_step --controller lqg`: an 80 A hit at 3.005 s that plant/state never showed
+    run = _run()
+    assert not run['plant/state']['interlock'].any()
+    (line,) = safety_lines(run, 'recording')
+    assert line.startswith('recording: current limit hit (') and 't = 3.005 s' in line and '2 deg' in line
+    assert not has_trip(run)                      # a hit is information, not a trip
+
+
+def test_a_latched_trip_comes_from_plant_state_and_a_second_publisher_is_not_read():
+    run = _run()
+    run['plant/state']['interlock'][300:] = INTERLOCK_FINAL_LIMIT_LOW
+    # a second publisher's measurement with a stamp of the graph's own and every bit set
+    me = run['plant/measurement']
+    me['t'] = np.r_[me['t'], 1.0]
+    me['interlock'] = np.r_[me['interlock'], 255]
+    me['encoder_angle'] = np.r_[me['encoder_angle'], 0.0]
+    lines = safety_lines(run, 'r')
+    # in time order: the trip at 3.000 s (plant/state), the hit at 3.005 s; nothing of the 255 at 1 s
+    assert [ln.split(' (')[0] for ln in lines] == ['r: final limit LOW tripped', 'r: current limit hit']
+    assert has_trip(run)
+
+
+def test_a_second_publisher_in_the_second_run_is_not_compared():
+    """`gmrt compare CLEAN FLOODED`: of two messages with one stamp in B, the one closest to A's."""
+    t = np.arange(100) * 0.005
+    a = {'drive/current': {'t': t, 'current': np.sin(t)}}
+    tb = np.r_[t[10:20], t]                         # the hostile ones first at their stamps
+    vb = np.r_[np.full(10, 1e300), np.sin(t)]
+    order = np.argsort(tb, kind='stable')
+    b = {'drive/current': {'t': tb[order], 'current': vb[order]}}
+    (row,) = compare_results(a, b, (('drive/current', 'current', 'A'),))
+    assert row['identical'] and row['duplicates'] == 10 and row['max_abs'] == 0.0
