@@ -17,10 +17,11 @@ every event on /events (safe stop, rejected input, late demand, interlock) is
 printed as it comes, recorded and summarised, and a watchdog stops a graph
 whose sim time stops advancing, naming the input it waits for.
 
-Exit status: 0 when the run ends (or is stopped on request) cleanly, 1 when a
-node dies, 2 for a bad scenario or set-up (or a controller that never
-appears), 3 when the run had safety events or faults (unless
-``--allow-faults``), 4 when the watchdog stopped a stalled graph.
+Exit status: 0 when the run reaches its end cleanly, 1 when a node dies, 2 for
+a bad scenario or set-up (or a controller that never appears), 3 when the run
+had safety events or faults (unless ``--allow-faults``), 4 when the watchdog
+stopped a stalled graph, 130 / 143 / 129 when Ctrl-C, SIGTERM or SIGHUP stopped
+it before its end (the nodes stopped and the bag closed all the same).
 """
 from __future__ import annotations
 
@@ -283,6 +284,7 @@ class GraphLaunch:
         self.procs: dict[str, subprocess.Popen] = {}
         self.stop_requested = False
         self.stop_reason = ''
+        self.stop_signal = 0             # the signal that stopped the run before its end (0: none)
         self.sim_ns = 0
         self._progress: dict = {}
         self.demand_stamps: dict[str, int] = {}     # recording: newest stamp of each <controller>/demand
@@ -432,6 +434,8 @@ class GraphLaunch:
             rclpy.try_shutdown()
             if t_wall0 is not None and rc is not None:
                 rc = self._summarise(rc)
+            if rc == EXIT_OK and self.stop_signal:
+                rc = 128 + int(self.stop_signal)     # stopped before its end (a script can tell): 130, 143, 129
             self.log(f'{self.stop_reason or "done"}: {self.sim_ns / 1e9:g} s of sim time in {wall:.1f} s wall'
                      + (f' (real-time factor {self.summary["rtf"]:.2f})' if wall > 0 else '')
                      + (f'; deadline misses {self.summary["deadline_misses"]} of {self.summary["cycles"]}'
@@ -604,6 +608,7 @@ class GraphLaunch:
     def _on_signal(self, signum, _frame) -> None:
         if not self.stop_requested:
             self.stop_requested = True
+            self.stop_signal = signum
             self.stop_reason = f'stopped by {signal.Signals(signum).name}'
 
     def _watch(self, node) -> None:

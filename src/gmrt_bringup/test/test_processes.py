@@ -172,7 +172,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     time.sleep(2.0)
     up.p.send_signal(signal.SIGINT)
     rc, err = up.finish()
-    assert rc == 0 and 'stopped by SIGINT' in err
+    assert rc == 130 and 'stopped by SIGINT' in err and err.rstrip().endswith('exit 130')
     bag = read_bag(tmp_path / 'bag')
     assert len(bag['plant/state']['t']) > 100
     check_mcap(tmp_path / 'bag')
@@ -280,7 +280,7 @@ def test_outside_subscriber_sees_the_documented_rates(tmp_path, ros_domain):
     finally:
         up.p.send_signal(signal.SIGINT)
         rc, log = up.finish()
-    assert rc == 0, log
+    assert rc == 130, log                  # stopped before its end
     seen = {r['topic']: r for r in json.loads(res.stdout)}
     for topic, hz in DOCUMENTED_RATES.items():
         assert topic in seen, (topic, sorted(seen))
