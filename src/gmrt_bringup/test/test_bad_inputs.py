@@ -141,6 +141,12 @@ CASES = [
          ("'reference'", "did you mean 'ramp'?")),
     Case('scenario-travel', 'a start outside the axis travel (theta0 = 5 rad)', G + ('up', '{scen_travel}'), 2,
          ('outside the axis travel', 'limits.travel_max', 'start inside it')),
+    # it deadlocked at t = 0 (the plant's first tacho reading outside the drive's range) until the watchdog
+    Case('scenario-overspeed', 'tracking from the start a ramp the motor cannot turn (0.05 rad/s)',
+         G + ('up', '{scen_fast}'), 2, ("'reference' starts at 0.05 rad/s", 'above limits.speed_max',
+                                        'lower the rate or start at rest')),
+    Case('scenario-exchange-ns', 'graph.exchange_rate 300 Hz (a period of no whole ns)', G + ('up', '{scen_ex300}'),
+         2, ('graph.exchange_rate 300 Hz', 'not a whole number of ns', 'divides 1e9')),
     Case('up-duration', 'gmrt up --duration 1e-7 (off the 5 ms grid)', G + ('up', str(SCEN), '--duration', '1e-7'), 2,
          ('not a whole number of exchange periods', 'use 0.005 s')),
     Case('up-duration-nan', 'gmrt up --duration nan', G + ('up', str(SCEN), '--duration', 'nan'), 2,
@@ -251,6 +257,9 @@ def _workspace(d: Path) -> dict[str, str]:
     put('scen_rate.yaml', scen.replace('exchange_rate: 200.0', 'exchange_rate: abc'))
     put('scen_kind.yaml', scen.replace('reference: {kind: hold, position: 0.0}', 'reference: {kind: ramps}'))
     put('scen_travel.yaml', scen.replace('initial: rest', 'initial: rest\ntheta0: 5.0'))
+    put('scen_fast.yaml', scen.replace('initial: rest', 'initial: tracking').replace(
+        'reference: {kind: hold, position: 0.0}', 'reference: {kind: ramp, rate: 0.05, start: 0.1}'))
+    put('scen_ex300.yaml', scen.replace('exchange_rate: 200.0', 'exchange_rate: 300.0'))
     files['out'] = str(d / 'out')
     files.update(_bags(d))
     files['scenario'] = str(d / 'scenario.yaml')

@@ -126,10 +126,30 @@ class GraphScenario:
         n = round(self.duration * 1e9)
         if period > 0 and n % period == 0:
             return ''
+        if abs(period - 1e9 / self.graph.exchange_rate) > 1e-6:
+            return (f'graph.exchange_rate {self.graph.exchange_rate:g} Hz: its period, {1e3 / self.graph.exchange_rate:.7g} '
+                    f'ms, is not a whole number of ns, so no duration ends on its grid; use a rate that divides '
+                    f'1e9 (e.g. 200, 250, 400, 500 or 1000 Hz)')
         lo = n // period * period / 1e9
-        return (f'duration {self.duration:g} s is not a whole number of exchange periods '
+        return (f'duration {self.duration:.12g} s is not a whole number of exchange periods '
                 f'({period / 1e6:g} ms at graph.exchange_rate {self.graph.exchange_rate:g} Hz); use '
-                + (f'{lo:g} or ' if lo > 0 else '') + f'{lo + period / 1e9:g} s')
+                + (f'{lo:.12g} or ' if lo > 0 else '') + f'{lo + period / 1e9:.12g} s')
+
+    def speed_problem(self, params_source: str | None = None) -> str:
+        """'' unless the run starts tracking (initial: tracking) a reference faster than the motor may turn
+        (limits.speed_max): the plant would start beyond its own overspeed interlock and the drive's range."""
+        if self.initial != 'tracking':
+            return ''
+        ref, dt = from_spec(self.reference), 1e-3
+        rate = (float(ref(dt)) - float(ref(0.0))) / dt            # rad/s of the axis at the start
+        m, lim = self.params.mechanics, self.params.limits
+        w_m = abs(rate) * m.N * m.N_s
+        if math.isfinite(w_m) and w_m <= lim.speed_max:
+            return ''
+        return (f"'reference' starts at {rate:.4g} rad/s of the axis and initial: tracking starts the motor there, "
+                f"{w_m:.4g} rad/s ({w_m * 30 / math.pi:.4g} rpm), above limits.speed_max "
+                f"{lim.speed_max:.4g} rad/s of {params_source or self.params_file} (the axis can track at most "
+                f"{lim.speed_max / (m.N * m.N_s):.4g} rad/s); lower the rate or start at rest (initial: rest)")
 
     def start_angle(self) -> float:
         """Axis angle at t = 0 (rad): theta0 at rest, the reference's start when tracking."""
@@ -315,4 +335,7 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     problem = sc.travel_problem()
     if problem and params is None:
         raise ScenarioError(f'{source}: {problem}; start inside it (theta0, or the reference\'s start)')
+    problem = sc.speed_problem()
+    if problem:
+        raise ScenarioError(f'{source}: {problem}')
     return sc
