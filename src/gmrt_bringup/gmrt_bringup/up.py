@@ -898,6 +898,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--verbose', '-v', action='store_true')
     args = ap.parse_args(argv)
     from gmrt_sim.graph_scenario import ScenarioError, load_scenario
+    if args.realtime and args.pace is not None:
+        print('gmrt up: --fast / --pace pace a lockstep run; --realtime runs on the wall clock: give one of them',
+              file=sys.stderr)
+        return 2
+    for opt, v in (('--record', args.record), ('--run-dir', args.run_dir)):
+        if v is not None and not v.strip():
+            print(f'gmrt up: {opt} needs a path, got an empty one', file=sys.stderr)
+            return 2
+    if args.run_dir is not None:
+        rd = Path(args.run_dir)
+        up = next((q for q in [rd, *rd.parents] if q.exists()), Path('.'))
+        problem = (f'{up} is a file; give --run-dir a directory (new or existing)' if not up.is_dir() else
+                   f'{up} is not writable; give --run-dir a directory you can write' if not _writable(up) else '')
+        if problem:
+            print(f'gmrt up: --run-dir {problem}', file=sys.stderr)
+            return 2
     try:
         sc = load_scenario(args.scenario)
         if args.realtime:
@@ -938,7 +954,7 @@ def main(argv: list[str] | None = None) -> int:
                    f'{bag}.partial exists (an interrupted recording): rebuild it with `gmrt bag recover '
                    f'{bag}.partial` or remove it' if bag.with_name(bag.name + '.partial').exists() else
                    f'{parent} is not a directory; give the bag a path in one' if not parent.is_dir() else
-                   f'{parent} is not writable; record the bag elsewhere' if not os.access(parent, os.W_OK) else '')
+                   f'{parent} is not writable; record the bag elsewhere' if not _writable(parent) else '')
         if problem:
             print(f'gmrt up: --record {problem}', file=sys.stderr)
             return 2
@@ -961,6 +977,18 @@ def main(argv: list[str] | None = None) -> int:
     return GraphLaunch(sc, args.record, args.storage, args.run_dir, args.verbose, domain=domain,
                        allow_faults=args.allow_faults, watchdog=args.watchdog,
                        controller_timeout=args.startup_timeout).run()
+
+
+def _writable(d: Path) -> bool:
+    """Whether a file can be made in directory `d` (os.access says yes for root on /proc)."""
+    import tempfile as _tf
+    try:
+        fd, name = _tf.mkstemp(dir=d, prefix='.gmrt-up-probe-')
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
 
 
 if __name__ == '__main__':

@@ -160,6 +160,13 @@ CASES = [
          ('{partial_name}.partial exists (an interrupted recording)', 'gmrt bag recover')),
     Case('up-record-in-file', 'gmrt up --record under a file', G + ('up', str(SCEN), '--record', '{binary}/bag'), 2,
          ('{binary} is not a directory',)),
+    # these ran: with no recording, in real time ignoring --fast, with the node logs nowhere
+    Case('up-record-empty', "gmrt up --record ''", G + ('up', str(SCEN), '--record', ''), 2,
+         ('--record needs a path',)),
+    Case('up-fast-realtime', 'gmrt up --fast --realtime', G + ('up', str(SCEN), '--fast', '--realtime'), 2,
+         ('--realtime runs on the wall clock: give one of them',)),
+    Case('up-run-dir-file', 'gmrt up --run-dir onto a file', G + ('up', str(SCEN), '--run-dir', '{binary}'), 2,
+         ('--run-dir {binary} is a file',)),
     # -------------------------------------------------------------------------------------------- bags
     Case('replay-missing', 'gmrt replay of a bag that does not exist', G + ('replay', '{missing}'), 2,
          ('{missing}', 'no such bag')),
