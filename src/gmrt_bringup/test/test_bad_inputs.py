@@ -172,6 +172,9 @@ CASES = [
          ('{missing}', 'no such bag')),
     Case('replay-file', 'gmrt replay of a file that is not a bag', G + ('replay', '{binary}'), 2,
          ('{binary}', 'not a bag')),
+    Case('replay-empty', "gmrt replay ''", G + ('replay', ''), 2, ('no bag given (an empty path)',)),
+    Case('replay-bad-metadata', "gmrt replay of a bag whose metadata.yaml is not rosbag2's",
+         G + ('replay', '{badmeta}'), 2, ("its metadata.yaml is not a rosbag2 one", 'gmrt bag recover')),
     Case('replay-dir', 'gmrt replay of a directory that is not a bag', G + ('replay', '{dir}'), 2,
          ('{dir}', 'no metadata.yaml')),
     Case('replay-truncated', 'gmrt replay of a bag whose .mcap was cut off', G + ('replay', '{trunc}'), 2,
@@ -216,6 +219,33 @@ CASES = [
     Case('conform-rows-empty', "gmrt conform --rows '' (an empty list: it ran every row)",
          G + ('conform', '--rows', '', '--', 'python3', 'c.py'), 2,
          ("--rows '' names no row; give one or more of: step,", '(or leave --rows out for all)')),
+    # ------------------------------------------------------------------ numeric options (gmrt_common.cli_numbers)
+    Case('excite-amplitude-nan', 'gmrt excite prbs --amplitude nan',
+         G + ('excite', 'prbs', '--amplitude', 'nan', '--band', '0.1', '1', '--out', '{out}.yaml'), 2,
+         ('gmrt excite: --amplitude must be a number > 0 V', 'got nan')),
+    Case('excite-amplitude-zero', 'gmrt excite sweep --amplitude 0',
+         G + ('excite', 'sweep', '--amplitude', '0', '--out', '{out}.yaml'), 2, ('--amplitude must be', 'got 0')),
+    Case('excite-band-reversed', 'gmrt excite sweep --band 1 0.5 (reversed)',
+         G + ('excite', 'sweep', '--amplitude', '0.3', '--band', '1', '0.5', '--out', '{out}.yaml'), 2,
+         ('--band HI must be a number in (1, 250] Hz', 'above LO', 'got 0.5')),
+    Case('excite-band-inf', 'gmrt excite prbs --band 0.1 inf',
+         G + ('excite', 'prbs', '--amplitude', '0.3', '--band', '0.1', 'inf', '--out', '{out}.yaml'), 2,
+         ('--band HI must be', 'got inf')),
+    Case('excite-offset-nan', 'gmrt excite prbs --offset nan',
+         G + ('excite', 'prbs', '--amplitude', '0.3', '--offset', 'nan', '--out', '{out}.yaml'), 2,
+         ('--offset must be a finite number of V', 'got nan')),
+    Case('excite-periods-negative', 'gmrt excite multisine --periods -2',
+         G + ('excite', 'multisine', '--amplitude', '0.3', '--periods', '-2', '--out', '{out}.yaml'), 2,
+         ('--periods must be an integer >= 1', 'got -2')),
+    Case('excite-period-zero', 'gmrt excite multisine --period 0',
+         G + ('excite', 'multisine', '--amplitude', '0.3', '--period', '0', '--out', '{out}.yaml'), 2,
+         ('--period must be a number in (0, 3600] s', 'got 0')),
+    Case('excite-length-huge', 'gmrt excite sweep --length 1e12 (14 PiB of samples)',
+         G + ('excite', 'sweep', '--amplitude', '0.3', '--length', '1e12', '--out', '{out}.yaml'), 2,
+         ('--length must be a number in (0, 3600] s', 'got 1e+12')),
+    Case('excite-too-long', 'gmrt excite multisine --periods 1000 (a design of 5.6 h)',
+         G + ('excite', 'multisine', '--amplitude', '0.3', '--periods', '1000', '--out', '{out}.yaml'), 2,
+         ('the design lasts 20007 s, more than the 3600 s', 'fewer --periods')),
     # ---------------------------------------------------------------------------------------- commands
     Case('unknown-command', 'a misspelled command (gmrt reprot)', G + ('reprot', 'chapter2'), 2,
          ("unknown command 'reprot'", "did you mean 'report'?")),
@@ -299,6 +329,9 @@ def _bags(d: Path) -> dict[str, str]:
     out['foreign'] = str(d / 'foreign')
     (d / 'killed.partial').mkdir()
     out['partial_name'] = str(d / 'killed')
+    shutil.copytree(d / 'bag', d / 'badmeta')
+    (d / 'badmeta' / 'metadata.yaml').write_text('foo: 1\n')      # YAML, but not rosbag2's
+    out['badmeta'] = str(d / 'badmeta')
     return out
 
 
@@ -362,6 +395,13 @@ def test_the_gmrt_command_itself_says_it_in_one_line(files):
     p = subprocess.run([str(ROOT / 'bin' / 'gmrt'), 'design', 'lqr', '--config', files['binary']],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and p.stderr.count('\n') == 1 and 'not a text file' in p.stderr, p.stderr
+
+
+def test_refused_numbers_write_nothing(files, results):
+    """The excite cases name {out}.yaml as the scenario to write: refused, it is not there (nor its .tmp)."""
+    assert any(c.id.startswith('excite-') for c in CASES)
+    out = Path(files['out'] + '.yaml')
+    assert not out.exists() and not out.with_name(f'.{out.name}.tmp').exists()
 
 
 def test_permission_denied_is_named(tmp_path):

@@ -15,7 +15,24 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ['main']
+__all__ = ['main', 'MAX_DESIGN_S']
+
+#: the longest design checked on the linear model (s): an hour of test signal (the check simulates all of it)
+MAX_DESIGN_S = 3600.0
+
+
+def _check_numbers(args) -> None:
+    """Every numeric option finite and in range before anything is designed (InputError: one line)."""
+    from gmrt_common.cli_numbers import number
+    number('--amplitude', args.amplitude, gt=0, unit='V', note='the test signal\'s size; multisine: rms')
+    lo, hi = args.band
+    number('--band LO', lo, gt=0, lt=250, unit='Hz')
+    number('--band HI', hi, gt=lo, le=250, unit='Hz',
+           note='above LO; the test input and a 500 Hz DAQ carry up to 250 Hz')
+    number('--length', args.length, gt=0, le=MAX_DESIGN_S, unit='s', note='the sweep from LO to HI')
+    number('--period', args.period, gt=0, le=MAX_DESIGN_S, unit='s', note='the multisine period')
+    number('--periods', args.periods, ge=1, integer=True)
+    number('--offset', args.offset, unit='V', note='0: none')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', required=True, help='scenario YAML to write')
     ap.add_argument('--force', action='store_true', help='write even beyond the limits')
     args = ap.parse_args(argv)
+    _check_numbers(args)
     from gmrt_common.params import ParamError, load_params
     try:
         p = load_params(args.config)
@@ -50,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
             d = excite.multisine(args.amplitude, lo, hi, args.period, offset=args.offset, periods=args.periods or 4)
     except excite.ExcitationError as exc:
         print(f'gmrt excite: {exc}', file=sys.stderr)
+        return 2
+    if d.duration > MAX_DESIGN_S:
+        print(f'gmrt excite: the design lasts {d.duration:.0f} s, more than the {MAX_DESIGN_S:g} s checked on the '
+              f'linear model; give fewer --periods or a shorter --period / --length', file=sys.stderr)
         return 2
     peaks = excite.peak_response(p, d)
     bad = excite.check_limits(p, d, peaks)
