@@ -22,6 +22,8 @@ from gmrt_sim.batch import Scenario, Simulator
 from gmrt_sim.reference import ReferenceSimulator
 
 ARCSEC = 180.0 / np.pi * 3600.0
+#: the longest benchmark (s of sim time): both simulators keep every sample (the reference steps through all of it)
+MAX_DURATION = 3600.0
 
 
 def default_config() -> str:
@@ -60,9 +62,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt bench sim', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--config', default=default_config(), help='parameter file (default: config/azimuth.yaml)')
-    ap.add_argument('--duration', type=float, default=600.0, help='simulated seconds (default 600)')
+    ap.add_argument('--duration', type=float, default=600.0,
+                    help=f'simulated seconds, in (0, {MAX_DURATION:g}] (default 600)')
     ap.add_argument('--json', action='store_true', help='print JSON only')
     args = ap.parse_args(argv)
+    from gmrt_common.cli_numbers import number
+    number('--duration', args.duration, gt=0, le=MAX_DURATION, unit='s of sim time',
+           note='both simulators keep every sample; 600 is the benchmark')
     r = run(args.config, args.duration)
     if args.json:
         print(json.dumps(r, indent=2))

@@ -246,6 +246,12 @@ CASES = [
     Case('excite-too-long', 'gmrt excite multisine --periods 1000 (a design of 5.6 h)',
          G + ('excite', 'multisine', '--amplitude', '0.3', '--periods', '1000', '--out', '{out}.yaml'), 2,
          ('the design lasts 20007 s, more than the 3600 s', 'fewer --periods')),
+    Case('bench-sim-negative', 'gmrt bench sim --duration -5', G + ('bench', 'sim', '--duration=-5'), 2,
+         ('gmrt bench sim: --duration must be a number in (0, 3600] s of sim time', 'got -5')),
+    Case('bench-sim-nan', 'gmrt bench sim --duration nan', G + ('bench', 'sim', '--duration', 'nan'), 2,
+         ('--duration must be a number in (0, 3600]', 'got nan')),
+    Case('bench-sim-huge', 'gmrt bench sim --duration 1e12 (14 PiB of samples)',
+         G + ('bench', 'sim', '--duration', '1e12'), 2, ('--duration must be a number in (0, 3600]', 'got 1e+12')),
     # ---------------------------------------------------------------------------------------- commands
     Case('unknown-command', 'a misspelled command (gmrt reprot)', G + ('reprot', 'chapter2'), 2,
          ("unknown command 'reprot'", "did you mean 'report'?")),
