@@ -193,7 +193,13 @@ def main(argv=None) -> int:
     ap.add_argument('--simulator', choices=('batch', 'linear'), default='batch')
     ap.add_argument('--json', action='store_true', help='print the table as JSON')
     a = ap.parse_args(argv)
-    tab = compare_controllers(a.config, math.radians(a.step_deg), a.tau_w, a.simulator)
+    from gmrt_common.cli_numbers import number
+    number('--tau-w', a.tau_w, unit='N m', note='the steady wind torque on the dish; negative: the other way')
+    p = load_params(a.config)
+    top = math.degrees(p.limits.travel_max)
+    number('--step-deg', a.step_deg, gt=0, le=round(top, 6), unit='deg',
+           note=f'the step from 0 stays inside the travel, limits.travel_max of {a.config}')
+    tab = compare_controllers(p, math.radians(a.step_deg), a.tau_w, a.simulator)
     if a.json:
         import json
         print(json.dumps(tab.as_dict(), indent=2))
