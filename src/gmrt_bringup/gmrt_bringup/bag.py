@@ -54,6 +54,8 @@ def resolve_bag(path: str | Path) -> Path:
     a recording still in progress or interrupted (BAG.partial), a file that is not
     a bag, or a directory without metadata.yaml.
     """
+    if not str(path).strip():
+        raise BagError('no bag given (an empty path); give the directory `gmrt up --record BAG` wrote')
     p = Path(path)
     partial = p.with_name(p.name + '.partial')
     if not p.exists():
@@ -88,6 +90,9 @@ def _reader_problem(p: Path, exc: Exception) -> BagError:
     if damaged:
         return BagError(f'{p}: the bag is damaged ({text}): the recording was cut off; rebuild what it holds with '
                         f'`{recover_command(p)}` (writes {p.name}.recovered)')
+    if any(w in text.lower() for w in ('metadata key', 'could not load yaml')) or isinstance(exc, KeyError):
+        return BagError(f'{p}: its metadata.yaml is not a rosbag2 one ({text}); rebuild it from the storage file '
+                        f'with `{recover_command(p)}` (writes {p.name}.recovered)')
     return BagError(f'{p}: cannot read the bag ({text})')
 
 #: ROS message type (rosbags name) per graph topic
