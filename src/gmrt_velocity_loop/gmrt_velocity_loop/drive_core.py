@@ -297,6 +297,8 @@ class DriveLogic:
                 self.active, self.pending = self.pending, None
             if self.active != before:
                 self.valid_at = t_ns          # the new controller's clock starts at the swap
+                self.events.append(('controller_swap', 'info', '', f'{before} -> {self.active} at '
+                                                                   f'{t_ns / 1e9:.3f} s'))
         return self.active
 
     def needs_demand(self, t_ns: int) -> bool:

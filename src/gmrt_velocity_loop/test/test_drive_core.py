@@ -41,9 +41,13 @@ def test_swap_waits_for_the_swap_grid(p):
     assert lg.request('lqg') == (True, '')
     assert lg.controller_for_tick(to_ns(0.05)) == 'position_loop'   # a 20 Hz tick only: no swap yet
     assert lg.controller_for_tick(to_ns(0.1)) == 'lqg'
+    assert lg.controller_for_tick(to_ns(0.1)) == 'lqg'             # asked again (the drive waited): once
+    # the swap is an event (gmrt up prints it; `ros2 param set` alone said nothing)
+    assert lg.events == [('controller_swap', 'info', '', 'position_loop -> lqg at 0.100 s')]
     lg2, _ = logic(p, schedule=((0.12, 'none'),))
     assert lg2.controller_for_tick(to_ns(0.1)) == 'position_loop'
     assert lg2.controller_for_tick(to_ns(0.2)) == 'none'
+    assert [e[3] for e in lg2.events] == ['position_loop -> none at 0.200 s']
 
 
 def test_bad_demand_rejected_and_held(p):
