@@ -274,15 +274,15 @@ class DriveLogic:
         self.events: list[tuple[str, str, str, str]] = []
 
     # ------------------------------------------------------------- swapping
-    def check_controller(self, name) -> tuple[bool, str]:
+    def check_controller(self, name, running: bool = False) -> tuple[bool, str]:
         if not isinstance(name, str) or name not in self.allowed:
-            return False, (f"controller must be one of {', '.join(self.allowed)}; got {name!r} "
-                           f"(the running graph is unchanged)")
+            return False, (f"controller must be one of {', '.join(self.allowed)}; got {name!r}"
+                           + (' (the running graph is unchanged)' if running else ''))
         return True, ''
 
     def request(self, name: str) -> tuple[bool, str]:
         """A swap requested while running: refused with a reason, or taken at the next swap-grid tick."""
-        ok, reason = self.check_controller(name)
+        ok, reason = self.check_controller(name, running=True)
         if ok:
             self.pending = name
         return ok, reason
