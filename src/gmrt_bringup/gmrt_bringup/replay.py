@@ -188,11 +188,15 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
 ARCSEC_PER_RAD = 180.0 / np.pi * 3600.0
 
 
-def key_figures(run: dict) -> dict:
+def key_figures(run: dict, t_end: float | None = None) -> dict:
     """What a servo engineer asks of a run: pointing error theta_c - theta_ref (RMS and peak, arcsec, on the
-    reference ticks) and the peak armature current (A)."""
+    reference ticks) and the peak armature current (A); up to `t_end` (s) when given (a cut-off recording
+    against its full re-simulation: over the time both have)."""
     out = {}
     ref, st = run.get('command/reference'), run.get('plant/state')
+    if st is not None and t_end is not None and len(st['t']):
+        keep = np.asarray(st['t'], float) <= t_end + 1e-9
+        st = {k: np.asarray(v)[keep] for k, v in st.items()}
     if ref is not None and st is not None and len(ref['t']) and len(st['t']):
         t = np.asarray(ref['t'], float)
         inside = (t >= st['t'][0]) & (t <= st['t'][-1])
@@ -254,7 +258,13 @@ def main(argv: list[str] | None = None) -> int:
     print('\nre-simulation is bit-identical to the recording' if same else
           f'\n{n_diff} of {len(rows)} signals differ' + ('' if args.against else
                                                         ": the bag does not re-simulate with its own set"))
-    table = format_figures({'recording': key_figures(rec), 're-simulation': key_figures(sim)})
+    ends = [float(r['plant/state']['t'][-1]) for r in (rec, sim) if r.get('plant/state') is not None
+            and len(r['plant/state']['t'])]
+    t_end = min(ends) if len(ends) == 2 else None
+    if t_end is not None and max(ends) - t_end > 1e-6:
+        print(f'\nnote: the recording ends at {ends[0]:.3f} s, the re-simulation at {ends[1]:.3f} s: the figures '
+              f'below are over the first {t_end:.3f} s of both')
+    table = format_figures({'recording': key_figures(rec, t_end), 're-simulation': key_figures(sim, t_end)})
     if table:
         print('\n' + table)
     safety = safety_lines(rec, 'recording') + safety_lines(sim, 're-simulation')

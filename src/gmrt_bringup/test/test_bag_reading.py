@@ -51,3 +51,16 @@ def test_a_second_publisher_in_the_second_run_is_not_compared():
     b = {'drive/current': {'t': tb[order], 'current': vb[order]}}
     (row,) = compare_results(a, b, (('drive/current', 'current', 'A'),))
     assert row['identical'] and row['duplicates'] == 10 and row['max_abs'] == 0.0
+
+
+def test_key_figures_of_a_cut_off_recording_are_over_the_time_both_runs_have():
+    """A recovered bag of a killed run against its full re-simulation: 28.48 against 28.5 arcsec RMS, with the
+    re-simulation bit-identical over the common time: the figures were over different spans."""
+    from gmrt_bringup.replay import key_figures
+    t = np.arange(0.0, 10.0, 0.01)
+    err = np.where(t < 5.0, 1.0, 3.0) / 206264.80624709636          # 1 arcsec, then 3
+    full = {'command/reference': {'t': t[::10], 'position': np.zeros(100)},
+            'plant/state': {'t': t, 'theta_c': err, 'current': np.where(t < 5.0, 1.0, 50.0)}}
+    assert key_figures(full, 4.0) == {'pointing_error_rms_arcsec': 1.0, 'pointing_error_peak_arcsec': 1.0,
+                                      'peak_current_A': 1.0}
+    assert key_figures(full)['peak_current_A'] == 50.0
