@@ -263,6 +263,20 @@ CASES = [
     Case('compare-controllers-tau-inf', 'gmrt compare-controllers --tau-w inf',
          G + ('compare-controllers', '--config', str(AZ), '--tau-w', 'inf'), 2,
          ('--tau-w must be a finite number of N m', 'got inf')),
+    Case('frf-input-hold-nan', 'gmrt sysid frf --input-hold nan (wrote NaN-filled outputs, exit 0)',
+         G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--input-hold', 'nan'), 2,
+         ("gmrt sysid frf: --input-hold must be a number in [0, 0.1] s", 'got nan')),
+    Case('frf-start-negative', 'gmrt sysid frf --start -5', G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--start=-5'), 2,
+         ('--start must be a number >= 0 s', 'got -5')),
+    Case('frf-start-after-end', 'gmrt sysid frf --start 100 (after the recording ends)',
+         G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--start', '100'), 2, ('--start 100 s is after the recording ends',)),
+    Case('frf-segment-long', 'gmrt sysid frf --segment 1e9 (was cut to the record silently)',
+         G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--method', 'welch', '--segment', '1e9'), 2,
+         ('--segment 1e+09 s is longer than the', 's analysed')),
+    Case('frf-band-reversed', 'gmrt sysid frf --band 5 1 (a traceback: zero-size array)',
+         G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--band', '5', '1'), 2, ('--band HI must be a number in (5, 1e+06] Hz', 'got 1')),
+    Case('frf-band-empty', 'gmrt sysid frf --band 1000 2000 (no line of the estimate in it)',
+         G + ('sysid', 'frf', '{bag}', '--model', str(AZ), '--out', '{out}', '--band', '1000', '2000'), 2, ('lies in --band 1000 2000 Hz',)),
     # ---------------------------------------------------------------------------------------- commands
     Case('unknown-command', 'a misspelled command (gmrt reprot)', G + ('reprot', 'chapter2'), 2,
          ("unknown command 'reprot'", "did you mean 'report'?")),
@@ -419,6 +433,8 @@ def test_refused_numbers_write_nothing(files, results):
     assert any(c.id.startswith('excite-') for c in CASES)
     out = Path(files['out'] + '.yaml')
     assert not out.exists() and not out.with_name(f'.{out.name}.tmp').exists()
+    assert any(c.id.startswith('frf-') for c in CASES)
+    assert not Path(files['out'], 'frf.json').exists()          # the refused frf cases write nothing there
 
 
 def test_permission_denied_is_named(tmp_path):

@@ -78,6 +78,12 @@ def analyse(rec, p=None, method: str = 'auto', segment_s: float | None = None, b
         y = rec.analog[name] if (ty.size == t.size and np.allclose(ty, t)) else np.interp(t, ty, rec.analog[name])
         m = t >= start
         fs = 1.0 / float(np.median(np.diff(t)))
+        if not m.any():
+            raise ValueError(f'--start {start:g} s is after the recording ends ({t[-1]:g} s); give an earlier '
+                             f'--start or leave it out (from the test spec)')
+        if segment_s is not None and method == 'welch' and round(segment_s * fs) > m.sum():
+            raise ValueError(f'--segment {segment_s:g} s is longer than the {m.sum() / fs:g} s analysed (from '
+                             f'{start:g} s); give at most that, or leave it out (default 20 s, at most 1/8 of it)')
         F = estimate(rec.test_input[m], y[m], fs, method=method, segment_s=segment_s, bins=bins, window=window)
         lo, hi, ph = F.band(level)
         # only where the test signal puts power (30 dB below its peak): elsewhere a coherence estimate of
@@ -86,6 +92,10 @@ def analyse(rec, p=None, method: str = 'auto', segment_s: float | None = None, b
         b = band if band is not None else spec_band(rec)
         if b is not None:
             keep &= (F.f >= b[0]) & (F.f <= b[1])
+        if not keep.any():
+            where = f'--band {b[0]:g} {b[1]:g} Hz' if band is not None else f'the test spec\'s band {b[0]:g}-{b[1]:g} Hz'
+            raise ValueError(f'{name}: no frequency of the estimate ({F.f[1]:g}-{F.f[-1]:g} Hz) with test-signal power '
+                             f'lies in {where}; give a --band where the test signal puts power')
         d = {'frf': F, 'keep': keep, 'band': (lo, hi, ph)}
         if p is not None:
             Hm = model_frf(p, F.f, (name,), input_hold)[name]
@@ -188,6 +198,32 @@ def _seed_program(args) -> int:
     return 0
 
 
+#: the longest sample-and-hold step of the model's test input (s): the servo computer's 0.1 s tick
+MAX_INPUT_HOLD = 0.1
+
+
+def _check_numbers(args) -> None:
+    """Every numeric option finite and in range before a recording is read (InputError: one line)."""
+    from gmrt_common.cli_numbers import number
+    number('--rate', args.rate, gt=0, le=1e6, unit='Hz', note='the DAQ sample rate')
+    number('--segment', args.segment, gt=0, unit='s', note='the Welch segment')
+    number('--bins', args.bins, ge=3, integer=True, note='odd: the bins averaged')
+    if args.bins % 2 == 0:
+        from gmrt_common.errors import InputError
+        raise InputError(f'--bins must be an odd integer >= 3 (the bins averaged, centred), got {args.bins}')
+    number('--start', args.start, ge=0, unit='s', note='analyse from this time of the recording')
+    if args.band is not None:
+        lo, hi = args.band
+        number('--band LO', lo, ge=0, unit='Hz')
+        number('--band HI', hi, gt=lo, le=1e6, unit='Hz', note='above LO')
+    number('--input-hold', args.input_hold, ge=0, le=MAX_INPUT_HOLD, unit='s',
+           note="the model's test input held over this step; 0.0005 for the batch simulator's recordings, 0: none")
+    number('--dt', args.dt, gt=0, le=1e3, unit='s', note="the seed program's sample period")
+    number('--input-col', args.input_col, ge=1, integer=True, note='1-based, as the seed program')
+    number('--output-col', args.output_col, ge=1, integer=True, note='1-based, as the seed program')
+    number('--header', args.header, ge=0, integer=True, note='header lines skipped')
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt sysid frf', description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -211,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--output-col', type=int, default=None)
     ap.add_argument('--header', type=int, default=0)
     args = ap.parse_args(argv)
+    _check_numbers(args)
     if args.seed_program:
         if args.dt is None or args.input_col is None or args.output_col is None:
             print('gmrt sysid frf: --seed-program needs --dt, --input-col and --output-col (and --header)',
