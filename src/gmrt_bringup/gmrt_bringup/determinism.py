@@ -55,6 +55,27 @@ def busy_loops(n: int) -> list[subprocess.Popen]:
     return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(n)]
 
 
+#: the most runs one call makes (each is a graph of processes and a bag)
+MAX_RUNS = 1000
+#: the most busy loops (each a process keeping a core busy)
+MAX_LOAD = 64
+
+
+def _check(args) -> None:
+    """The numbers and the scenario, as `gmrt up` would load them, before any run (InputError: one line)."""
+    from gmrt_common.cli_numbers import number
+    from gmrt_sim.graph_scenario import MAX_DURATION, ScenarioError, load_scenario
+    number('--runs', args.runs, ge=1, le=MAX_RUNS, integer=True)
+    number('--load', args.load, ge=0, le=MAX_LOAD, integer=True, note='busy loops beside the runs, one core each')
+    number('--duration', args.duration, gt=0, le=MAX_DURATION, unit='s of sim time')
+    sc = load_scenario(args.scenario)           # ScenarioError (an InputError): the scenario's own line
+    if args.duration is not None:
+        sc = sc.with_(duration=float(args.duration))
+    if sc.duration_problem():
+        raise ScenarioError(f'--duration: {sc.duration_problem()}' if args.duration is not None
+                            else f'{args.scenario}: {sc.duration_problem()}')
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt bench determinism', description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=20, help='number of runs (default 20)')
@@ -64,12 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', help='keep the bags here (default: a temporary directory, removed)')
     ap.add_argument('--json', metavar='FILE', help='write the results as JSON')
     args = ap.parse_args(argv)
-    if args.runs < 1:
-        print('gmrt bench determinism: --runs must be at least 1', file=sys.stderr)
-        return 2
-    if not Path(args.scenario).is_file():
-        print(f'gmrt bench determinism: no scenario file {args.scenario}', file=sys.stderr)
-        return 2
+    _check(args)
     from gmrt_bringup.bag import read_bag
     from gmrt_bringup.replay import replay
     from gmrt_common.progress import Progress
@@ -86,8 +102,8 @@ def main(argv: list[str] | None = None) -> int:
                 bag = out / f'run{i + 1:02d}'
                 cmd = [sys.executable, '-m', 'gmrt_analysis.cli', 'up', args.scenario, '--fast', '--record', str(bag),
                        '--run-dir', str(out / f'logs{i + 1:02d}')]
-                if args.duration:
-                    cmd += ['--duration', str(args.duration)]
+                if args.duration is not None:
+                    cmd += ['--duration', repr(float(args.duration))]
                 w0 = time.monotonic()
                 res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
                 wall = time.monotonic() - w0
@@ -121,6 +137,10 @@ def main(argv: list[str] | None = None) -> int:
         eq = 'yes' if not r['differs_from_run_1'] else 'no: ' + ', '.join(r['differs_from_run_1'][:4])
         rs = 'yes' if r['resimulates'] else 'no: ' + ', '.join(r['differing_signals'][:4])
         print(f'{r["run"]:4d} {r["exit"]:5d} {r["wall_s"]:7.1f}  {rs:12s}  {eq}')
+    for r in rows:
+        if 'stderr' in r:                         # a run that left no bag: why, in the run's own last line
+            last = next((ln for ln in reversed(r['stderr'].splitlines()) if ln.strip()), '(no output)')
+            print(f'run {r["run"]}: gmrt up exited {r["exit"]}: {last}')
     ok_sim = sum(r['resimulates'] for r in rows)
     ok_eq = sum(not r['differs_from_run_1'] for r in rows)
     ok_exit = sum(r['exit'] == 0 for r in rows)
