@@ -138,6 +138,35 @@ def response_figures(exchange_rates=(200.0, 500.0), png: str | None = None) -> d
     return out
 
 
+#: the longest real-time run (wall s): a day
+MAX_REALTIME_S = 86400.0
+
+
+def _check(args) -> list[float]:
+    """The exchange rates of --rates; every number checked first, and each duration on each rate's grid
+    (InputError: one line)."""
+    from gmrt_common.cli_numbers import number
+    from gmrt_common.errors import InputError
+    from gmrt_sim.graph_scenario import MAX_DURATION, load_scenario
+    number('--lockstep-duration', args.lockstep_duration, gt=0, le=MAX_DURATION, unit='s of sim time')
+    number('--realtime-duration', args.realtime_duration, gt=0, le=MAX_REALTIME_S, unit='s of wall time')
+    rates = []
+    for part in args.rates.split(','):
+        try:
+            r = float(part)
+        except ValueError:
+            raise InputError(f'--rates: {part.strip()!r} is not a number; give exchange rates in Hz separated by '
+                             f'commas, e.g. 200,500') from None
+        rates.append(number('--rates', r, ge=1, le=1e5, unit='Hz', note='each exchange rate'))
+    sc = load_scenario(SCENARIO)
+    for rate in rates:
+        for opt, d in (('--lockstep-duration', args.lockstep_duration), ('--realtime-duration', args.realtime_duration)):
+            why = sc.with_(duration=float(d)).with_graph(exchange_rate=rate).duration_problem()
+            if why:
+                raise InputError(f'{opt}: {why}')
+    return rates
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='gmrt bench graph', description=__doc__.split('\n\n')[0])
     ap.add_argument('--json', nargs='?', const='-', metavar='FILE', help='print (or write) the figures as JSON')
@@ -150,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
                     help='also measure the velocity-loop response (default plot out/graph/velocity_loop_response.png)')
     args = ap.parse_args(argv)
     import tempfile
-    rates = [float(r) for r in args.rates.split(',') if r]
+    rates = _check(args)
     res: dict = {'machine': {'cpus': os.cpu_count(), 'load_average': os.getloadavg()}, 'runs': []}
     t0 = time.monotonic()
     for rate in rates:

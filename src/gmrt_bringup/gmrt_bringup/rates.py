@@ -156,9 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--json', action='store_true', help='print JSON')
     ap.add_argument('topics', nargs='*', help='only these topics (default: all)')
     a = ap.parse_args(argv)
-    if not a.duration > 0 or a.depth < 1:
-        print('gmrt rates: --duration must be > 0 and --depth >= 1', file=sys.stderr)
-        return 2
+    from gmrt_common.cli_numbers import number
+    number('--duration', a.duration, gt=0, le=86400, unit='s', note='wall seconds to listen')
+    number('--depth', a.depth, ge=1, le=100000, integer=True, note='messages kept per topic')
+    number('--wait', a.wait, ge=0, le=86400, unit='s', note='wall seconds to wait for the graph')
     try:
         seen = measure_rates(a.duration, a.depth, a.wait, a.topics or None)
     except RuntimeError as exc:

@@ -92,9 +92,12 @@ def main(argv=None) -> int:
     ap.add_argument('--workers', type=int, default=None, help='LocalCluster workers (default: one per core)')
     ap.add_argument('--json', action='store_true', help='print the result as JSON')
     a = ap.parse_args(argv)
-    if a.runs < 1 or not a.duration > 30.0:
-        print('gmrt bench sweep: --runs must be >= 1 and --duration > 30 s (the warm-up)', file=sys.stderr)
-        return 2
+    from gmrt_common.cli_numbers import number
+    from gmrt_study.cli import MAX_RUN_S
+    number('--runs', a.runs, ge=1, le=100000, integer=True)
+    number('--duration', a.duration, gt=30, le=MAX_RUN_S, unit='s', note='simulated seconds per run, past the '
+           '30 s warm-up')
+    number('--workers', a.workers, ge=1, le=256, integer=True, note='LocalCluster worker processes')
     try:
         res = bench_sweep(a.runs, a.duration, a.workers)
     except SweepError as exc:

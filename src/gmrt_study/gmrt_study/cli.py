@@ -47,6 +47,15 @@ def parse_speeds(text: str) -> tuple[float, ...]:
     return tuple(sorted(out))
 
 
+#: the longest simulated run (s): a day; every sample of a run is kept in memory
+MAX_RUN_S = 86400.0
+
+
+def _at_most(name: str, v: float, top: float = MAX_RUN_S) -> None:
+    if v > top:
+        raise ValueError(f'{name} must be at most {top:g} s (a run keeps every sample in memory), got {v:g}')
+
+
 def _positive(name: str, v: float, integer: bool = False, zero: bool = False) -> None:
     ok = math.isfinite(v) and (v >= 0 if zero else v > 0)
     if not ok or (integer and int(v) != v):
@@ -139,6 +148,10 @@ def settings_from_args(a: argparse.Namespace):
                     ('--tf-settle', a.tf_settle)):
         _positive(name, v)
     _positive('--tf-periods', a.tf_periods, integer=True)
+    for name, d in (('--duration', a.duration), ('--fleet-duration', a.fleet_duration),
+                    ('--spectrum-duration', a.spectrum_duration),
+                    ('--tf-settle + --tf-period x --tf-periods', a.tf_settle + a.tf_period * a.tf_periods)):
+        _at_most(name, d)
     if a.tf_period < 20 or abs(a.tf_period * 10 - round(a.tf_period * 10)) > 1e-6:
         raise ValueError(f'--tf-period {a.tf_period:g} s: give at least 20 s, a whole multiple of 0.1 s')
     if a.spectrum_duration <= a.warmup + 60:

@@ -23,10 +23,13 @@ def add_engine_arguments(ap: argparse.ArgumentParser) -> None:
 def engine_from_args(args: argparse.Namespace):
     from gmrt_sweep.cases import SweepError
     from gmrt_sweep.engine import Engine
-    if args.workers is not None and args.workers < 1:
-        raise SweepError(f'--workers must be >= 1, got {args.workers}')
-    if not args.connect_timeout > 0:
-        raise SweepError(f'--connect-timeout must be > 0 s, got {args.connect_timeout}')
+    from gmrt_common.cli_numbers import number
+    from gmrt_common.errors import InputError
+    try:
+        number('--workers', args.workers, ge=1, le=256, integer=True, note='LocalCluster worker processes')
+        number('--connect-timeout', args.connect_timeout, gt=0, le=3600, unit='s')
+    except InputError as exc:
+        raise SweepError(str(exc)) from None
     if args.scheduler is not None and args.engine == 'serial':
         raise SweepError('--scheduler needs --engine dask (the serial engine runs in this process)')
     if args.scheduler is not None:

@@ -45,6 +45,11 @@ def import_main(argv: list[str] | None = None) -> int:
                     help='time of the first scan after the test started (s; default: the time column if it starts '
                          'within 1 s, else 0)')
     args = ap.parse_args(argv)
+    from gmrt_common.cli_numbers import number
+    number('--rate', args.rate, gt=0, le=1e6, unit='Hz', note='the DAQ sample rate')
+    number('--header', args.header, ge=0, integer=True, note='header lines')
+    number('--tick', args.tick, gt=0, le=10, unit='s', note='the servo computer\'s period, 0.1 s')
+    number('--start', args.start, unit='s', note='the time of the first scan after the test started')
     from gmrt_doctor.bagio import write_recording
     try:
         rec, notes = daq.read_daq(args.file, args.mapping, rate=args.rate, delimiter=args.delimiter,

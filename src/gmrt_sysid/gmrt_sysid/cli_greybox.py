@@ -31,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--restarts', type=int, default=2, help='further starts along the least determined axis')
     ap.add_argument('--json', action='store_true')
     args = ap.parse_args(argv)
+    from gmrt_common.cli_numbers import number
+    number('--rate', args.rate, gt=0, le=1e6, unit='Hz', note='the DAQ sample rate')
+    number('--iterations', args.iterations, ge=1, le=10000, integer=True, note='least-squares evaluations per start')
+    number('--restarts', args.restarts, ge=0, le=100, integer=True)
     from gmrt_common.params import ParamError, load_params, write_params
     from gmrt_common.progress import Progress
     from gmrt_doctor.recording import RecordingError

@@ -138,6 +138,12 @@ def _main(argv, method: str) -> int:
     ap.add_argument('--out', default=None, help='directory for the stabilisation diagram and modes.json')
     ap.add_argument('--json', action='store_true')
     args = ap.parse_args(argv)
+    from gmrt_common.cli_numbers import number
+    number('--rate', args.rate, gt=0, le=1e6, unit='Hz', note='the DAQ sample rate')
+    number('--fs', args.fs, gt=0, le=1e5, unit='Hz', note='the identification sample rate, the recording\'s '
+           'decimated by a whole factor')
+    number('--order', args.order, ge=1, integer=True, note='the model order')
+    number('--block-rows', args.block_rows, ge=2, integer=True, note='the N4SID block rows')
     from gmrt_common.params import ParamError, load_params
     from gmrt_doctor.recording import RecordingError
     from .cli_daq import load_recording

@@ -132,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--no-lqg', action='store_true')
     ap.add_argument('--json', action='store_true')
     args = ap.parse_args(argv)
+    from gmrt_common.cli_numbers import number
+    number('--rate', args.rate, gt=0, le=1e5, unit='Hz', note='the sampled model\'s rate; default lqg.rate')
     from gmrt_common.params import ParamError, load_params
     try:
         p = load_params(args.config)
