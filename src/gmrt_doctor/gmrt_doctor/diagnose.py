@@ -36,7 +36,6 @@ from .dac import describe as describe_dac, read_dac
 from .effects import Candidate, DacResolution, library
 from .fit import FitResult, fit_candidate, probe_candidate
 from .locate import locate, mains_lines, noise_floors
-from .modes import unmodelled_resonance
 from .objective import Objective, Split
 from .recording import Recording, RecordingError
 from .replay import Prediction, Replayer, SimCache, resolve
@@ -430,18 +429,6 @@ def _verdict(rec, obj: Objective, nominal: Prediction, final: FitResult | None, 
     if share < EXPLAINED_MIN:
         remainder['note'] = (f'the effects found explain only {100 * share:.0f} % of the mismatch '
                              f'(a verdict needs {100 * EXPLAINED_MIN:.0f} %): the rest is outside the library')
-        return 'unexplained', remainder
-    mode = unmodelled_resonance(remainder, pred.params, {n: 1.0 / float(np.median(np.diff(obj.t[n])))
-                                                          for n in obj.names if obj.t[n].size > 1})
-    if mode is not None:
-        remainder['unmodelled_mode'] = mode
-        remainder['note'] = (f'{", ".join(e.hypothesis.key for e in effects)} '
-                             f'explain{"s" if len(effects) == 1 else ""} {100 * share:.0f} % of the '
-                             f'mismatch, but what remains in {mode["signal"]} is a resonance at {mode["f_hz"]:.2f} Hz '
-                             f'({mode["peak_db"]:.0f} dB over the floor, {100 * mode["share"]:.0f} % of its excess), '
-                             f'far from every mode of the model '
-                             f'({", ".join(f"{m:.2f}" for m in mode["model_modes_hz"])} Hz): a mode the library '
-                             f'does not have (an appendage of the dish, the motor\'s mount, the drive train)')
         return 'unexplained', remainder
     if rem['mismatched_signals']:
         remainder['note'] = (f'{100 * share:.0f} % of the mismatch explained; '

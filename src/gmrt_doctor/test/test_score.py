@@ -47,26 +47,3 @@ def test_an_in_loop_sensor_that_fits_markedly_better_stays_named(tell_apart):
     _, chosen = pick(hyps, obj=None)
     assert chosen.key == 'current_sense_gain/loop'
 
-
-# ------------------------------------------------------------------ a resonance the model does not have
-def _remainder(f_peak, db=20.0, share=0.95, signal='V_cmd'):
-    return {'mismatched_signals': [signal],
-            'bands': {signal: [{'f_lo': 0.8 * f_peak, 'f_hi': 1.2 * f_peak, 'f_peak': f_peak,
-                                'peak_db_above_noise': db, 'power_share': share}]}}
-
-
-def test_a_residual_peak_far_from_every_model_mode_is_a_mode_the_library_lacks(azimuth):
-    from gmrt_doctor.modes import model_mode_frequencies, unmodelled_resonance
-    modes = model_mode_frequencies(azimuth)
-    # the mechanics (free 1.48 and 6.0 Hz, motor held 1.20 and 5.95 Hz) and the closed velocity loop
-    assert [round(m, 2) for m in modes if m < 10] == [1.2, 1.26, 1.48, 1.56, 5.95, 5.99, 6.0]
-    # bench seed 1 case 4: a 3.13 Hz appendage (41 % of J_c) left V_cmd's residual peaked at 3.1 Hz
-    found = unmodelled_resonance(_remainder(3.125), azimuth, {'V_cmd': 500.0})
-    assert found['f_hz'] == 3.125 and found['signal'] == 'V_cmd'
-    # near a mode of the model, too low, too weak, too spread, or past the DAQ's band: not claimed
-    assert unmodelled_resonance(_remainder(1.9), azimuth, {}) is None
-    assert unmodelled_resonance(_remainder(0.3), azimuth, {}) is None
-    assert unmodelled_resonance(_remainder(3.125, db=8.0), azimuth, {}) is None
-    assert unmodelled_resonance(_remainder(3.125, share=0.3), azimuth, {}) is None
-    assert unmodelled_resonance(_remainder(90.0), azimuth, {'V_cmd': 200.0}) is None
-    assert unmodelled_resonance(_remainder(3.125, signal='encoder'), azimuth, {}) is None
