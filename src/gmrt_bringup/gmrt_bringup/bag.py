@@ -90,7 +90,7 @@ def _reader_problem(p: Path, exc: Exception) -> BagError:
     if damaged:
         return BagError(f'{p}: the bag is damaged ({text}): the recording was cut off; rebuild what it holds with '
                         f'`{recover_command(p)}` (writes {p.name}.recovered)')
-    if any(w in text.lower() for w in ('metadata key', 'could not load yaml')) or isinstance(exc, KeyError):
+    if any(w in text.lower() for w in ('metadata key', 'could not load yaml')):
         return BagError(f'{p}: its metadata.yaml is not a rosbag2 one ({text}); rebuild it from the storage file '
                         f'with `{recover_command(p)}` (writes {p.name}.recovered)')
     return BagError(f'{p}: cannot read the bag ({text})')

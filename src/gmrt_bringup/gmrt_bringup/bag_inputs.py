@@ -213,6 +213,15 @@ def safety_lines(run: dict, label: str) -> list[str]:
         ns = np.round(t * 1e9).astype(np.int64)
         _, inv, cnt = np.unique(ns, return_inverse=True, return_counts=True)
         alone = cnt[inv] == 1
+        if 'step' in me and ns.size > 1:      # and stamped on the plant's own grid (step x exchange period)
+            try:
+                step = np.asarray(me['step'], dtype=np.int64)
+                gaps = np.diff(np.unique(ns))
+                period = int(np.median(gaps)) if gaps.size else 0
+                if period > 0:
+                    alone &= ns == step * period
+            except (TypeError, ValueError, OverflowError):
+                pass
         bits = _bits(me['interlock'])
         ang = me.get('encoder_angle')
         ang = None if ang is None else _floats(ang)

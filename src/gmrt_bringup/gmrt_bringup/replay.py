@@ -111,6 +111,8 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
             ia = _closest(ta, va, common, vb[ib])
         if tb.size - np.unique(tb).size:
             ib = _closest(tb, vb, common, va[ia])
+            if ta.size - np.unique(ta).size:      # both sides: once more against the other's choice
+                ia = _closest(ta, va, common, vb[ib])
         va, vb = va[ia], vb[ib]
         with np.errstate(over='ignore', invalid='ignore'):      # 1e300 against a number is a difference
             d = (vb - va).reshape(len(common), -1)
@@ -165,6 +167,8 @@ def replay(bag_path: str | Path, against: str | None = None, notes: list | None 
     sc, _ = bag_scenario(bag_path, bag_custom_data(bag_path), against)
     if against and sc.travel_problem(against):
         notes.append(sc.travel_problem(against))
+    if against and sc.speed_problem(against):
+        notes.append(sc.speed_problem(against))
     rec = read_bag(bag_path)
     lacking = missing_inputs(sc, rec)
     if lacking:

@@ -608,7 +608,8 @@ class GraphLaunch:
     def _on_signal(self, signum, _frame) -> None:
         if not self.stop_requested:
             self.stop_requested = True
-            self.stop_signal = signum
+            if self.sim_ns < self.end_ns:      # a signal while the finished run closes does not fail it
+                self.stop_signal = signum
             self.stop_reason = f'stopped by {signal.Signals(signum).name}'
 
     def _watch(self, node) -> None:

@@ -143,7 +143,7 @@ CASES = [
          ('outside the axis travel', 'limits.travel_max', 'start inside it')),
     # it deadlocked at t = 0 (the plant's first tacho reading outside the drive's range) until the watchdog
     Case('scenario-overspeed', 'tracking from the start a ramp the motor cannot turn (0.05 rad/s)',
-         G + ('up', '{scen_fast}'), 2, ("'reference' starts at 0.05 rad/s", 'above limits.speed_max',
+         G + ('up', '{scen_fast}'), 2, ("'reference' ramps at 0.05 rad/s", 'above limits.speed_max',
                                         'lower the rate or start at rest')),
     Case('scenario-exchange-ns', 'graph.exchange_rate 300 Hz (a period of no whole ns)', G + ('up', '{scen_ex300}'),
          2, ('graph.exchange_rate 300 Hz', 'not a whole number of ns', 'divides 1e9')),

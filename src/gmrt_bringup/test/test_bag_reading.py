@@ -14,7 +14,8 @@ def _run(n=2001, hit_at=601):
     bits = np.zeros(n, np.int64)
     bits[hit_at] = INTERLOCK_CURRENT_LIMIT                  # one exchange interval, on an odd sample
     ts = t[::2]
-    return {'plant/measurement': {'t': t, 'interlock': bits, 'encoder_angle': np.full(n, math.radians(2.0))},
+    return {'plant/measurement': {'t': t, 'interlock': bits, 'encoder_angle': np.full(n, math.radians(2.0)),
+                                  'step': np.arange(n)},
             'plant/state': {'t': ts, 'interlock': bits[::2], 'theta_c': np.full(ts.size, math.radians(2.0))}}
 
 
@@ -31,12 +32,14 @@ def test_a_latched_trip_comes_from_plant_state_and_a_second_publisher_is_not_rea
     run = _run()
     run['plant/state']['interlock'][300:] = INTERLOCK_FINAL_LIMIT_LOW
     # a second publisher's measurement with a stamp of the graph's own and every bit set
+    # and one with a stamp of its own off the plant's grid (the hostile publisher's +2 ms)
     me = run['plant/measurement']
-    me['t'] = np.r_[me['t'], 1.0]
-    me['interlock'] = np.r_[me['interlock'], 255]
-    me['encoder_angle'] = np.r_[me['encoder_angle'], 0.0]
+    me['t'] = np.r_[me['t'], 1.0, 1.502]
+    me['interlock'] = np.r_[me['interlock'], 255, 255]
+    me['encoder_angle'] = np.r_[me['encoder_angle'], 0.0, 0.0]
+    me['step'] = np.r_[me['step'], 200, 300]
     lines = safety_lines(run, 'r')
-    # in time order: the trip at 3.000 s (plant/state), the hit at 3.005 s; nothing of the 255 at 1 s
+    # in time order: the trip at 3.000 s (plant/state), the hit at 3.005 s; nothing of the 255s
     assert [ln.split(' (')[0] for ln in lines] == ['r: final limit LOW tripped', 'r: current limit hit']
     assert has_trip(run)
 

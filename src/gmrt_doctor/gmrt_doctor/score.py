@@ -82,6 +82,8 @@ TIE = 0.01
 #: blocks to 1e-5, Wilcoxon p = 0.19): the motor's change, the one the seed reports in the field (2.3.3:
 #: old motors' K_t moves with servicing), is named and the sensor listed as indistinguishable
 IN_LOOP_SENSORS = frozenset({'current_sense_gain/loop'})
+#: the sensor families (a plant change is any other): never promoted by that rule
+SENSOR_FAMILIES = frozenset({'current_sense_gain', 'tacho_gain', 'tacho_offset'})
 
 
 @dataclasses.dataclass
@@ -257,14 +259,15 @@ def pick(hyps: list[Hypothesis], obj: Objective, exclude: set | None = None) -> 
     # as many parameters, a change of the plant leads a sensor error inside a loop (IN_LOOP_SENSORS)
     if len(reps) > 1 and reps[0].claimable:
         lead = reps[0]
-        for h in reps[1:]:
-            if not (h.claimable and h.gain >= lead.gain - TIE):
-                continue
-            simpler = h.k < lead.k
-            plainer = h.k == lead.k and lead.key in IN_LOOP_SENSORS and h.key not in IN_LOOP_SENSORS
-            if (simpler or plainer) and distinguishable(obj, lead.fit, h.fit) >= ALPHA:
+        close = [h for h in reps[1:] if h.claimable and h.gain >= lead.gain - TIE]
+        # fewer parameters first; then, with as many, a plant change before an in-loop sensor
+        simpler = [h for h in close if h.k < lead.k]
+        plainer = [h for h in close if h.k == lead.k and h.effect not in SENSOR_FAMILIES] \
+            if lead.key in IN_LOOP_SENSORS else []
+        for h, why in [(h, 'simpler') for h in simpler] + [(h, 'plainer') for h in plainer]:
+            if distinguishable(obj, lead.fit, h.fit) >= ALPHA:
                 h.notes.append(f'preferred to {lead.effect} ({lead.k} parameters): as good on held-out data '
-                               f'with {h.k}' if simpler else
+                               f'with {h.k}' if why == 'simpler' else
                                f'preferred to {lead.key}, which fits the held-out data as well: a sensor error '
                                f'inside a loop changes both what the loop regulates and what the DAQ reads, and '
                                f'this recording shows nothing that only the sensor would explain')

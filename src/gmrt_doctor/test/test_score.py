@@ -47,3 +47,13 @@ def test_an_in_loop_sensor_that_fits_markedly_better_stays_named(tell_apart):
     _, chosen = pick(hyps, obj=None)
     assert chosen.key == 'current_sense_gain/loop'
 
+
+
+def test_the_tie_rules_keep_their_order_and_promote_only_a_plant_change(tell_apart):
+    # fewer parameters first (an inertia of 1 parameter within the tie, beside two of 2)
+    hyps = [_h('current_sense_gain/loop', 0.95, k=2), _h('torque_constant/torque', 0.949, k=2),
+            _h('inertia/load', 0.945, k=1)]
+    assert pick(hyps, obj=None)[1].key == 'inertia/load'
+    # another sensor inside a loop is not "a plant change"
+    hyps = [_h('current_sense_gain/loop', 0.95), _h('tacho_gain/loop', 0.949)]
+    assert pick(hyps, obj=None)[1].key == 'current_sense_gain/loop'

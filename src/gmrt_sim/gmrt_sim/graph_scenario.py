@@ -128,7 +128,7 @@ class GraphScenario:
             return ''
         if abs(period - 1e9 / self.graph.exchange_rate) > 1e-6:
             return (f'graph.exchange_rate {self.graph.exchange_rate:g} Hz: its period, {1e3 / self.graph.exchange_rate:.7g} '
-                    f'ms, is not a whole number of ns, so no duration ends on its grid; use a rate that divides '
+                    f'ms, is not a whole number of ns (the graph stamps its messages in ns); use a rate that divides '
                     f'1e9 (e.g. 200, 250, 400, 500 or 1000 Hz)')
         lo = n // period * period / 1e9
         return (f'duration {self.duration:.12g} s is not a whole number of exchange periods '
@@ -140,13 +140,14 @@ class GraphScenario:
         (limits.speed_max): the plant would start beyond its own overspeed interlock and the drive's range."""
         if self.initial != 'tracking':
             return ''
-        ref, dt = from_spec(self.reference), 1e-3
-        rate = (float(ref(dt)) - float(ref(0.0))) / dt            # rad/s of the axis at the start
+        # the rate the steady start is made for (gmrt_sim.graph_runner.initial_conditions): a ramp's,
+        # whenever it begins; 0 for any other reference
+        rate = float(getattr(from_spec(self.reference), 'rate', 0.0))            # rad/s of the axis
         m, lim = self.params.mechanics, self.params.limits
         w_m = abs(rate) * m.N * m.N_s
         if math.isfinite(w_m) and w_m <= lim.speed_max:
             return ''
-        return (f"'reference' starts at {rate:.4g} rad/s of the axis and initial: tracking starts the motor there, "
+        return (f"'reference' ramps at {rate:.4g} rad/s of the axis and initial: tracking starts the motor at that rate, "
                 f"{w_m:.4g} rad/s ({w_m * 30 / math.pi:.4g} rpm), above limits.speed_max "
                 f"{lim.speed_max:.4g} rad/s of {params_source or self.params_file} (the axis can track at most "
                 f"{lim.speed_max / (m.N * m.N_s):.4g} rad/s); lower the rate or start at rest (initial: rest)")
@@ -336,6 +337,6 @@ def scenario_from_dict(doc: Any, base: str | Path = '.', source: str = '<dict>',
     if problem and params is None:
         raise ScenarioError(f'{source}: {problem}; start inside it (theta0, or the reference\'s start)')
     problem = sc.speed_problem()
-    if problem:
+    if problem and params is None:        # a bag's scenario replayed --against another set: that run's matter
         raise ScenarioError(f'{source}: {problem}')
     return sc
