@@ -78,6 +78,32 @@ def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarr
     return np.array([best[k][1] for k in range(common.size)], dtype=np.int64)
 
 
+def _closest_pairs(ta, va, tb, vb, common, ia, ib):
+    """Second publishers on both sides: at each shared stamp, the pair of messages (one per run) that
+    differ least."""
+    def groups(t):
+        g: dict[int, list[int]] = {}
+        for i, x in enumerate(t):
+            g.setdefault(int(x), []).append(i)
+        return g
+    ga, gb = groups(ta), groups(tb)
+    ia, ib = ia.copy(), ib.copy()
+    for k, t in enumerate(common):
+        xa, xb = ga[int(t)], gb[int(t)]
+        if len(xa) == 1 and len(xb) == 1:
+            continue
+        best = None
+        for i in xa:
+            for j in xb:
+                with np.errstate(invalid='ignore', over='ignore'):
+                    e = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[j], float)), initial=0.0))
+                e = e if np.isfinite(e) else np.inf
+                if best is None or e < best[0]:
+                    best = (e, i, j)
+        ia[k], ib[k] = best[1], best[2]
+    return ia, ib
+
+
 def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
     """Per-signal differences of two {topic: {field: array}} results, on the times they share.
 
@@ -107,12 +133,13 @@ def compare_results(a: dict, b: dict, signals=SIGNALS) -> list[dict]:
             continue
         # of several messages with one stamp on either side (a second publisher), the one closest to the
         # other run's is compared: the graph's own when it is among them
-        if ta.size - np.unique(ta).size:
+        dup_a, dup_b = ta.size - np.unique(ta).size, tb.size - np.unique(tb).size
+        if dup_a and dup_b:
+            ia, ib = _closest_pairs(ta, va, tb, vb, common, ia, ib)
+        elif dup_a:
             ia = _closest(ta, va, common, vb[ib])
-        if tb.size - np.unique(tb).size:
+        elif dup_b:
             ib = _closest(tb, vb, common, va[ia])
-            if ta.size - np.unique(ta).size:      # both sides: once more against the other's choice
-                ia = _closest(ta, va, common, vb[ib])
         va, vb = va[ia], vb[ib]
         with np.errstate(over='ignore', invalid='ignore'):      # 1e300 against a number is a difference
             d = (vb - va).reshape(len(common), -1)

@@ -67,3 +67,14 @@ def test_key_figures_of_a_cut_off_recording_are_over_the_time_both_runs_have():
     assert key_figures(full, 4.0) == {'pointing_error_rms_arcsec': 1.0, 'pointing_error_peak_arcsec': 1.0,
                                       'peak_current_A': 1.0}
     assert key_figures(full)['peak_current_A'] == 50.0
+
+
+def test_second_publishers_in_both_runs_are_paired_by_their_closest_values():
+    t = np.arange(10) * 0.005
+    a = {'drive/current': {'t': np.r_[t, t[3]], 'current': np.r_[np.ones(10), 7.0]}}
+    b = {'drive/current': {'t': np.r_[t[3], t], 'current': np.r_[9.0, np.ones(10)]}}
+    for run in (a, b):
+        o = np.argsort(run['drive/current']['t'], kind='stable')
+        run['drive/current'] = {k: v[o] for k, v in run['drive/current'].items()}
+    (row,) = compare_results(a, b, (('drive/current', 'current', 'A'),))
+    assert row['identical'], row
