@@ -61,6 +61,13 @@ def _as_float(a) -> tuple[np.ndarray | None, np.ndarray]:
     return out, ok
 
 
+def _gap(x, y) -> float:
+    """The largest |x - y| of two messages' values (inf where either is not finite)."""
+    with np.errstate(invalid='ignore', over='ignore'):
+        e = float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float)), initial=0.0))
+    return e if np.isfinite(e) else np.inf
+
+
 def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarray) -> np.ndarray:
     """Indices into `a` for the stamps `common`: of several messages of `a` with one stamp (someone else
     published on the topic too), the one closest to `b`'s value there (the graph's own when it is among them)."""
@@ -70,9 +77,7 @@ def _closest(ta_ns: np.ndarray, va: np.ndarray, common: np.ndarray, vb: np.ndarr
         k = where.get(int(t))
         if k is None:
             continue
-        with np.errstate(invalid='ignore', over='ignore'):
-            err = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[k], float)), initial=0.0))
-        err = err if np.isfinite(err) else np.inf
+        err = _gap(va[i], vb[k])
         if k not in best or err < best[k][0]:
             best[k] = (err, i)
     return np.array([best[k][1] for k in range(common.size)], dtype=np.int64)
@@ -92,15 +97,7 @@ def _closest_pairs(ta, va, tb, vb, common, ia, ib):
         xa, xb = ga[int(t)], gb[int(t)]
         if len(xa) == 1 and len(xb) == 1:
             continue
-        best = None
-        for i in xa:
-            for j in xb:
-                with np.errstate(invalid='ignore', over='ignore'):
-                    e = float(np.max(np.abs(np.asarray(va[i], float) - np.asarray(vb[j], float)), initial=0.0))
-                e = e if np.isfinite(e) else np.inf
-                if best is None or e < best[0]:
-                    best = (e, i, j)
-        ia[k], ib[k] = best[1], best[2]
+        _, ia[k], ib[k] = min((_gap(va[i], vb[j]), i, j) for i in xa for j in xb)
     return ia, ib
 
 

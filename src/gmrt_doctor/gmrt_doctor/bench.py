@@ -503,12 +503,8 @@ def markdown_independent(s: dict) -> str:
     """The README's tables of an independent-truth bench: the figures against their targets, accuracy
     by family and form, and every miss."""
     from gmrt_truth.visibility import VISIBLE_SNR
-    def cnt(cat):
-        rs = [r for r in s['rows'] if r['category'] == cat]
-        return f"{sum(r['right'] for r in rs)} of {len(rs)}"
-
-    def cnt_visible():
-        rs = [r for r in s['rows'] if r['category'] == 'single' and r.get('visible', True)]
+    def cnt(cat, visible_only=False):
+        rs = [r for r in s['rows'] if r['category'] == cat and (r.get('visible', True) or not visible_only)]
         return f"{sum(r['right'] for r in rs)} of {len(rs)}"
 
     def num(x, fmt='.2f'):
@@ -519,7 +515,7 @@ def markdown_independent(s: dict) -> str:
     out = ['| key | target | measured |', '|---|---|---|',
            f"| `top1_accuracy` (single effects, all forms) | >= 0.95 | **{num(s['top1_accuracy'])}** ({cnt('single')}) |",
            f"| (top-1 over the visible ones, signature snr >= {VISIBLE_SNR:g}) | | {num(s['top1_visible'])} "
-           f"({cnt_visible()}; invisible: {', '.join(map(str, s['invisible'])) or 'none'}) |",
+           f"({cnt('single', visible_only=True)}; invisible: {', '.join(map(str, s['invisible'])) or 'none'}) |",
            f"| `null_none_rate` | >= 0.95 | **{num(s['null_none_rate'])}** ({cnt('none')}) |",
            f"| `median_param_error` (truth's physical parameter, measured on the truth) | <= 0.05 | "
            f"**{num(s['median_param_error'], '.4f')}** ({within} % of right verdicts within 5 %) |",

@@ -99,8 +99,11 @@ class Objective:
             live = {n: v & (self.t[n] <= t_end) if n not in ('encoder', 'demand') else v for n, v in live.items()}
         self.mask = {n: {'train': ~split.heldout(self.ids[n]) & live[n], 'heldout': split.heldout(self.ids[n]) & live[n],
                          'all': live[n]} for n in self.names}
-        ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
-        self.heldout_blocks = ho
+        self._count()
+
+    def _count(self) -> None:
+        """The held-out blocks and the sample counts per part, from the masks (after any change to them)."""
+        self.heldout_blocks = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
         self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
 
     # --------------------------------------------------------- DAQ glitches
@@ -143,9 +146,7 @@ class Objective:
                     self.mask[n][part] = self.mask[n][part] & ~bad
         if out:
             self._w2.clear()
-            ho = np.unique(np.concatenate([self.ids[n][self.mask[n]['heldout']] for n in self.names]))
-            self.heldout_blocks = ho
-            self.n = {part: sum(int(self.mask[n][part].sum()) for n in self.names) for part in ('train', 'heldout', 'all')}
+            self._count()
         return out
 
     # --------------------------------------------------------- model encoder
