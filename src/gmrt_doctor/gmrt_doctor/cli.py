@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         for e in d.effects:
             what = ('read off the recording' if e.hypothesis.status == 'read' else
                     f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}'
-                    if d.remainder.get('small') else f'explains {100 * e.share:.0f} % of the mismatch')
+                    if d.remainder.get('small') else e.explains)
             print(f'effect: {e.hypothesis.effect} ({e.hypothesis.form}, at {e.hypothesis.acts_at}): '
                   f'{_params(e.params, e.sd)}; {what}')
         if d.remainder.get('note'):

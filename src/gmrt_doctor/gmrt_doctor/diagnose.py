@@ -42,7 +42,7 @@ from .replay import Prediction, Replayer, SimCache, resolve
 from .score import Z_STRONG, Hypothesis, pick, score_fits
 from .stack import Joint
 
-__all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE']
+__all__ = ['Diagnosis', 'Effect', 'diagnose', 'EXPLAINED_MIN', 'NEXT_SHARE', 'SIGNAL_SHARE']
 
 #: least share of the nominal model's excess held-out residual the effects must explain for a verdict
 EXPLAINED_MIN = 0.5
@@ -50,6 +50,10 @@ EXPLAINED_MIN = 0.5
 #: selection, which goes on only while a signal stands above its noise floor: a second effect that is
 #: small beside a large first one is still a finding when it explains what is left)
 NEXT_SHARE = 0.1
+#: least share of one signal's remaining excess held-out residual that an added effect moving that
+#: signal alone must explain, when it explains less than NEXT_SHARE of all that remains (a large
+#: mismatch of another form left in the other channels hides it there)
+SIGNAL_SHARE = 0.3
 #: least fall of the nominal model's training cost (noise units: twice a log-likelihood) that reads
 #: the recorded wind samples as samples of a continuous torque rather than held ones
 WIND_MARGIN = 10.0
@@ -79,6 +83,15 @@ class Effect:
     @property
     def units(self) -> dict:
         return self.hypothesis.units
+
+    @property
+    def explains(self) -> str:
+        """How much of the mismatch it explains, in words (of one signal, when it was judged on it)."""
+        ev = self.hypothesis.one_signal or {}
+        if ev.get('picked'):
+            return (f'explains {100 * ev["share"]:.0f} % of what remained in {ev["signal"]} '
+                    f'({100 * self.share:.1f} % of the whole mismatch)')
+        return f'explains {100 * self.share:.0f} % of the mismatch'
 
     def as_json(self) -> dict:
         h = self.hypothesis
@@ -276,6 +289,18 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         remaining = max(obj.cost(current.pred, 'heldout') - obj.n['heldout'], 1e-9)
         more = ck.share * excess0 / remaining if ck is not None else 0.0
         if ck is None or more < NEXT_SHARE:
+            alone = _one_signal_pick(hk, left.get('mismatched_signals') or [], have)
+            if alone is not None:
+                ev = alone.one_signal
+                ev['picked'] = True
+                alone.notes.append(f'it moves {ev["signal"]} alone, and is judged there: it explains '
+                                   f'{100 * ev["share"]:.0f} % of what remained of that signal\'s mismatch on the '
+                                   f'held-out blocks (z = {ev["z"]:.3g}; {100 * more:.2g} % of all that remained, '
+                                   f'most of it in other signals)')
+                rounds[-1]['picked'] = alone.key
+                rounds[-1]['judged_on'] = ev['signal']
+                ck, more = alone, ev['share']
+        if ck is None or more < NEXT_SHARE:
             if ck is not None:
                 rounds[-1]['stopped'] = (f'{ck.key} explains {100 * more:.1f} % of what remains '
                                          f'(needs {100 * NEXT_SHARE:.0f} %)')
@@ -313,6 +338,21 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                      effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
 
 
+def _one_signal_pick(hyps: list[Hypothesis], mismatched: list[str], have: set) -> Hypothesis | None:
+    """A candidate of a forward-selection round that moves one still-mismatched signal alone and
+    explains at least SIGNAL_SHARE of that signal's excess, significantly there (the best such), or None."""
+    best = None
+    for h in hyps:
+        ev = h.one_signal
+        if (h.status != 'fitted' or h.effect in have or ev is None or ev['signal'] not in mismatched
+                or not ev['significant'] or ev['share'] < SIGNAL_SHARE
+                or not (h.identifiable and h.material and h.plausible)):
+            continue
+        if best is None or ev['share'] > best.one_signal['share']:
+            best = h
+    return best
+
+
 def _scores(hyps: list[Hypothesis], n: int = 6) -> list[dict]:
     """A round's best candidates as the report lists them: held-out gain, share of the nominal model's
     excess they explain, and whether they could be claimed (or why they were not fitted)."""
@@ -322,7 +362,9 @@ def _scores(hyps: list[Hypothesis], n: int = 6) -> list[dict]:
             break
         if h.status == 'fitted':
             out.append({'key': h.key, 'heldout_gain': h.gain, 'share': h.share, 'z': h.z,
-                        'significant': h.significant, 'claimable': h.claimable})
+                        'significant': h.significant, 'claimable': h.claimable,
+                        **({'one_signal': h.one_signal} if h.one_signal else {}),
+                        **({} if h.claimable else {'why_not': h.notes[-1:]})})
     screened = [h.key for h in hyps if h.status != 'fitted']
     if screened:
         out.append({'not_fitted': screened})

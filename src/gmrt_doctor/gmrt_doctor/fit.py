@@ -408,11 +408,22 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
     if cand.method == 'grid':
         # cost step to the neighbouring integers
         steps = []
+        moved: set = set()
         for q in params:
             for d in (-1, 1):
                 w = {**v, q.name: v[q.name] + d}
                 if q.lo <= w[q.name] <= q.hi:
-                    steps.append(ev(w)[2] - res.cost_train)
+                    _, rho_w, c_w, _ = ev(w)
+                    steps.append(c_w - res.cost_train)
+                    if rho_w is not None and res.rho is not None:
+                        moved |= {n for n in obj.names if np.any(np.abs(rho_w[n] - res.rho[n]) > 1e-9)}
+        if moved and len(moved) < len(obj.names):
+            # the bit count moves some signals alone (an encoder outside the loop): the residual the
+            # others carry (another effect's, left over) is not the noise of the step to the next count
+            names = sorted(moved)
+            n_m = sum(int(obj.mask[x]['train'].sum()) for x in names)
+            c_m = sum(float(np.sum(res.rho[x][obj.mask[x]['train']] ** 2)) for x in names)
+            infl = c_m / max(n_m - res.k, 1) * corr_time(res.rho, names)
         dmin = min(steps) if steps else math.inf
         res.sd = {name: 0.0 for name in res.params}
         res.notes.append(f'neighbouring bit counts cost {dmin / infl:.3g} noise units more')

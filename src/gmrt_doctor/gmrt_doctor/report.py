@@ -106,8 +106,8 @@ def model_changes(d: Diagnosis) -> tuple[dict, dict]:
             ch[k] = v
             comments[k] = f'fitted by gmrt doctor ({h.effect}, form {h.form}) on {src}: {sd}'
             if k.endswith('.enabled') or k.endswith('.at'):
-                comments[k] = (f'set by gmrt doctor: {h.effect} ({h.form}, at {h.acts_at}) explains '
-                               f'{100 * e.share:.0f} % of the mismatch in {src}')
+                comments[k] = (f'set by gmrt doctor: {h.effect} ({h.form}, at {h.acts_at}) {e.explains} '
+                               f'in {src}')
             if h.status == 'read':
                 comments[k] = (f'read by gmrt doctor off the recorded applied demand of {src}: '
                                f'{e.params.get("levels")} levels on a {e.params.get("dac_bits")}-bit lattice')
@@ -347,7 +347,7 @@ def _verdict_box(d: Diagnosis) -> str:
                   f'{html.escape(e.hypothesis.acts_at)}): {_param_text(e)}; ' +
                   (html.escape(e.hypothesis.notes[0]) if e.hypothesis.status == 'read' else
                    f'held-out gain {100 * e.hypothesis.gain:.1f} %, z = {e.hypothesis.z:.3g}' if rem.get('small')
-                   else f'explains {100 * e.share:.0f} % of the mismatch') + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
+                   else e.explains) + (f'; also fits as {", ".join(e.hypothesis.alternative_forms)}'
                                       if e.hypothesis.alternative_forms else '') +
                   (f'; not distinguishable from {", ".join(e.hypothesis.indistinguishable)}'
                    if e.hypothesis.indistinguishable else '') + '</li>' for e in d.effects)

@@ -114,6 +114,9 @@ class Hypothesis:
     material: bool = True
     plausible: bool = True
     share: float = 0.0               # share of the base model's excess residual it explains
+    #: a candidate that moves one signal alone, judged on that signal's held-out samples
+    #: ({'signal', 'gain', 'z', 'share', 'significant'}; None when it moves several)
+    one_signal: dict | None = None
 
     @property
     def key(self) -> str:
@@ -134,7 +137,7 @@ class Hypothesis:
                 'block_t': self.t_stat, 'significant': self.significant, 'identifiable': self.identifiable,
                 'material': self.material, 'plausible': self.plausible, 'claimable': self.claimable,
                 'notes': self.notes, 'indistinguishable_from': self.indistinguishable,
-                'alternative_forms': self.alternative_forms}
+                'alternative_forms': self.alternative_forms, 'one_signal': self.one_signal}
 
 
 def nrmse(obj: Objective, rho: dict, names, part: str) -> float:
@@ -228,8 +231,38 @@ def score_fits(fits: list[FitResult], base: Prediction, obj: Objective, located:
                                heldout_nrmse_after=nrmse(obj, f.rho, names, 'heldout'), score=gain, gain=gain,
                                t_stat=t, z=z, p_value=pval, significant=sig, identifiable=f.identifiable,
                                notes=notes, material=f.immaterial is None, plausible=f.implausible is None,
-                               share=(J0 - float(b1.sum())) / excess0))
+                               share=(J0 - float(b1.sum())) / excess0,
+                               one_signal=_one_signal(obj, rho0, f, m)))
     return hyps
+
+
+def _one_signal(obj: Objective, rho0: dict, f: FitResult, m: int) -> dict | None:
+    """The held-out evidence of a candidate that moves one signal alone (an encoder's count, a DAQ
+    channel's scale or offset), on that signal: its gain, z and share of that signal's excess, and
+    whether that is significant by the same rules as over all signals. Beside a large mismatch left
+    in other channels (a first effect of another form than the library's) such a candidate's share of
+    the whole is tiny however well it explains its own signal (bench seed 2 case 108: a 15-bit encoder
+    took the encoder's excess down by 70 % and 0.4 % of the whole)."""
+    moved = []
+    for n in obj.names:
+        d = rho0[n] - f.rho[n]
+        if np.any(np.abs(d[obj.mask[n]['all']]) > 1e-9):
+            moved.append(n)
+    if len(moved) != 1:
+        return None
+    n = moved[0]
+    msk = obj.mask[n]['heldout']
+    r0, r1 = rho0[n][msk], f.rho[n][msk]
+    J0, J1 = float(r0 @ r0), float(r1 @ r1)
+    if J0 <= 0.0 or r0.size < 10:
+        return None
+    d = r0 - r1
+    var = max(float(np.mean(r1 ** 2)), 1.0) * float(d @ d)
+    z = float(r0 @ d) / math.sqrt(max(f.tau, 1.0) * var) if var > 0 else 0.0
+    gain = 1.0 - J1 / J0
+    pval = float(stats.norm.sf(z))
+    sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG) or z >= Z_STRONG)
+    return {'signal': n, 'gain': gain, 'z': z, 'share': (J0 - J1) / max(J0 - r0.size, 1e-9), 'significant': sig}
 
 
 def _order(hyps: list[Hypothesis]) -> list[Hypothesis]:

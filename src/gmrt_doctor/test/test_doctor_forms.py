@@ -378,3 +378,27 @@ def test_a_one_sample_daq_glitch_is_not_a_mismatch(azimuth, monkeypatch):
     assert any('DAQ glitches not compared' in n for n in d.notes)
     monkeypatch.setattr(Objective, 'GLITCH', math.inf)       # compared, the spike alone is a mismatch
     assert diagnose(rec, azimuth, candidates=lib, max_effects=1).verdict != 'none'
+
+
+def test_a_coarser_encoder_beside_a_backlash_of_another_form_is_judged_on_the_encoder(tmp_path, azimuth):
+    """Independent truth (bench plan case 108, seed 2): a backlash with contact stiffness and damping
+    (a form the library's dead band only approximates) and a 15-bit truncating encoder. The backlash's
+    leftover in the analog channels is most of what remains, so the encoder's count explains 0.4 % of
+    it, and 67 % of what remains in the encoder, the one signal it moves: it is judged there."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import SIGNAL_SHARE, diagnose
+    c = draw_bench(110, 2)[108]
+    assert [e['form'] for e in c.effects] == ['encoder_truncating', 'bull_gear_contact']
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('backlash', 'quantization'),
+                 jobs=2, max_effects=2)
+    assert [e.hypothesis.key for e in d.effects] == ['backlash/mesh', 'quantization/encoder'], d.rounds
+    assert d.effects[1].params['encoder_bits'] == 15
+    ev = d.effects[1].hypothesis.one_signal
+    assert ev['signal'] == 'encoder' and ev['picked'] and ev['share'] >= SIGNAL_SHARE
+    assert d.effects[1].share < 0.05            # of the whole: the rule that stops selection would not add it
+    assert d.rounds[1]['judged_on'] == 'encoder'
+    assert 'of what remained in encoder' in d.effects[1].explains
