@@ -229,9 +229,14 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
            # each effect's signature in the recording (oracle snr, best channel; gmrt_truth.visibility)
            'visibility': {v['effect']: round(v['best_snr'], 2) for v in truth.get('visibility', [])}}
     row['visible'] = all(v['visible'] for v in truth.get('visibility', []))
+    # families the doctor said it cannot tell its effects from (on this recording)
+    row['indistinguishable'] = sorted({f for e in found for f in e.get('indistinguishable_from', [])} - set(fams))
+    told = set(fams) | set(row['indistinguishable'])
     cat = truth['category']
     if cat == 'single':
         row['right'] = d.verdict == tf[0]
+        row['right_or_indistinguishable'] = row['right'] or (
+            bool(found) and tf[0] in found[0].get('indistinguishable_from', []))
         if row['right']:
             row['param_error'] = independent_param_error(truth['effects'][0], found[0], p)
             row['params'] = found[0]['params']
@@ -241,11 +246,16 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
     elif cat == 'two':
         row['right'] = set(tf) <= set(fams)
         row['one_of_two'] = bool(set(tf) & set(fams))
+        row['right_or_indistinguishable'] = set(tf) <= told
     else:
         row['right'] = d.verdict not in FAMILIES
     if not keep:
         shutil.rmtree(bag, ignore_errors=True)
     return row
+
+
+def _rate_told(rows: list[dict]) -> float | None:
+    return float(np.mean([r.get('right_or_indistinguishable', r['right']) for r in rows])) if rows else None
 
 
 def summarize_independent(rows: list[dict]) -> dict:
@@ -277,6 +287,10 @@ def summarize_independent(rows: list[dict]) -> dict:
         'median_param_error': float(np.median(errs)) if errs else None,
         'param_within_5pct': float(np.mean(np.asarray(errs) <= 0.05)) if errs else None,
         'two_effect_both_rate': rate(by_cat['two']),
+        # counted right too where the truth's family is one the doctor reported it cannot be told from
+        # (rows made before that was recorded count as they were scored)
+        'top1_or_indistinguishable': _rate_told(by_cat['single']),
+        'two_effect_both_or_indistinguishable': _rate_told(by_cat['two']),
         'two_effect_one_rate': float(np.mean([r['one_of_two'] for r in by_cat['two']])) if by_cat['two'] else None,
         'out_of_library_honest_rate': rate(by_cat['out_of_library']),
         'out_of_library_unexplained_rate': float(np.mean([r['verdict'] == 'unexplained'
@@ -476,11 +490,14 @@ def _print_independent(s: dict, stream=sys.stdout) -> None:
     print(f"top-1 accuracy (single effects, all forms): {pct(s['top1_accuracy'])}", file=stream)
     print(f"  over the visible ones (signature snr >= {VISIBLE_SNR:g}): {pct(s['top1_visible'])}; "
           f"invisible cases: {', '.join(map(str, s['invisible'])) or 'none'}", file=stream)
+    print(f"  or a family the doctor said it cannot tell its verdict from: {pct(s.get('top1_or_indistinguishable'))}",
+          file=stream)
     print(f"null cases answered none:                  {pct(s['null_none_rate'])}", file=stream)
     print(f"median parameter error (right verdicts):   {pct(s['median_param_error'])}"
           f"  ({pct(s['param_within_5pct'])} within 5 %)", file=stream)
     print(f"two effects, both found:                   {pct(s['two_effect_both_rate'])} "
-          f"(one of them: {pct(s['two_effect_one_rate'])})", file=stream)
+          f"(one of them: {pct(s['two_effect_one_rate'])}; both, or one told indistinguishable from an effect "
+          f"found: {pct(s.get('two_effect_both_or_indistinguishable'))})", file=stream)
     print(f"out of library, not named as a library effect: {pct(s['out_of_library_honest_rate'])} "
           f"(unexplained: {pct(s['out_of_library_unexplained_rate'])})", file=stream)
     print(f"diagnosis time: median {s['median_seconds']:.1f} s, max {s['max_seconds']:.1f} s "
@@ -516,11 +533,15 @@ def markdown_independent(s: dict) -> str:
            f"| `top1_accuracy` (single effects, all forms) | >= 0.95 | **{num(s['top1_accuracy'])}** ({cnt('single')}) |",
            f"| (top-1 over the visible ones, signature snr >= {VISIBLE_SNR:g}) | | {num(s['top1_visible'])} "
            f"({cnt('single', visible_only=True)}; invisible: {', '.join(map(str, s['invisible'])) or 'none'}) |",
+           f"| (top-1, or the truth's family among those the doctor said it cannot tell its verdict from) | | "
+           f"{num(s.get('top1_or_indistinguishable'))} |",
            f"| `null_none_rate` | >= 0.95 | **{num(s['null_none_rate'])}** ({cnt('none')}) |",
            f"| `median_param_error` (truth's physical parameter, measured on the truth) | <= 0.05 | "
            f"**{num(s['median_param_error'], '.4f')}** ({within} % of right verdicts within 5 %) |",
            f"| `two_effect_both_rate` | >= 0.8 | **{num(s['two_effect_both_rate'])}** ({cnt('two')}; one of the "
            f"two found in {one} of {len(two)}) |",
+           f"| (both, or one of them among those the doctor said it cannot tell an effect found from) | | "
+           f"{num(s.get('two_effect_both_or_indistinguishable'))} |",
            f"| `out_of_library_honest_rate` | >= 0.8 | **{num(s['out_of_library_honest_rate'])}** "
            f"({cnt('out_of_library')}) |",
            f"| `median_seconds` | <= 60 | **{num(s['median_seconds'], '.0f')}** (max {num(s['max_seconds'], '.0f')}; "
