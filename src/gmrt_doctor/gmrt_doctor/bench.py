@@ -18,7 +18,11 @@ the library. Figures (``--json`` keys):
 * ``two_effect_both_rate``: both families among the effects found;
 * ``out_of_library_honest_rate``: an effect outside the library not named as
   a library effect (``unexplained``, or ``none`` when it is too small to see);
-* ``by_form``: accuracy per family and form; ``median_seconds``: per diagnosis.
+* ``by_form``: accuracy per family and form; ``median_seconds``: per diagnosis;
+* ``top1_or_indistinguishable``, ``two_effect_both_or_indistinguishable``: the
+  same, also counting a truth family the doctor reported it cannot tell an
+  effect found from on that recording (``indistinguishable_from``: an in-loop
+  current sense and K_t on a ramp), never in place of the strict rates.
 
 ``--truth model`` is the earlier bench, named for what it is: the truth is
 the fitting model itself with one effect in the candidate's own
