@@ -222,17 +222,17 @@ def locate(rec: Recording, nominal: Prediction, sigma: dict[str, float], obj: Ob
     masks = regimes(rec, nominal)
 
     def on(name, m):
-        """A regime mask (over rec.t) on a signal's own time base."""
+        """A regime mask (over rec.t) on a signal's own time base, over the samples compared (not the
+        state before the test, not a DAQ glitch left out of every comparison)."""
         tt = rec.times(name)
-        if tt is rec.t:
-            return m
-        return m[np.clip(np.searchsorted(rec.t, tt), 0, rec.t.size - 1)]
+        mm = m if tt is rec.t else m[np.clip(np.searchsorted(rec.t, tt), 0, rec.t.size - 1)]
+        return mm & obj.mask[name]['all'] if name in obj.mask else mm
 
     if masks:
         for rname, m in masks.items():
             entry = {'time_share': float(np.mean(m))}
             for name in rec.analog:
-                mm = on(name, m)
+                mm = on(name, m) if name in rho else np.zeros(0, bool)
                 entry[name] = float(np.mean(rho[name][mm] ** 2)) if mm.any() else None
             reg[rname] = entry
         # the regime that holds the most excess residual power per unit time
@@ -240,8 +240,8 @@ def locate(rec: Recording, nominal: Prediction, sigma: dict[str, float], obj: Ob
         for rname, m in masks.items():
             if not m.any():
                 continue
-            vals = [np.mean(rho[n][on(n, m)] ** 2) / max(np.mean(rho[n] ** 2), 1e-12) for n in rec.analog
-                    if sig[n]['mismatch'] and on(n, m).any()]
+            vals = [np.mean(rho[n][on(n, m)] ** 2) / max(np.mean(rho[n][obj.mask[n]['all']] ** 2), 1e-12)
+                    for n in rec.analog if n in sig and sig[n]['mismatch'] and on(n, m).any()]
             score[rname] = float(np.mean(vals)) if vals else 0.0
         dominant = max(score, key=score.get) if score and max(score.values()) > 1.2 else None
         reg['dominant'] = dominant

@@ -31,7 +31,8 @@ API (stable; the doctor's bench calls exactly this)::
                                 'physical': {name: value}, 'params': {...}}],
        'out_of_library': [same keys], 'test': {...}, 'test_kind': the doctor's kind,
        'daq': {...}, 'seed', 'bag', 'events', 'duration': simulated s,
-       'seconds': wall s (simulation + recording + bag), 'simulation_seconds'}
+       'seconds': wall s (simulation + recording + bag), 'simulation_seconds',
+       'visibility_seconds': wall s of the signatures (with visibility)}
 
   ``physical`` is in the doctor's terms, measured on the truth: ``T_c`` (N m at the
   motor, load friction referred to it), ``width`` (rad at the bull gear),

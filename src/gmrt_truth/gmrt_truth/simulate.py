@@ -113,12 +113,16 @@ def simulate_case(case: Case, config_path: str, bag_path: str, visibility: bool 
     if Path(bag_path).exists():
         raise FileExistsError(f'{bag_path} exists already; give a new bag path')
     truth, rec, _ = run_case(case, config_path)
+    vis_s = 0.0
     if visibility:
         from .visibility import signatures
+        t1 = time.perf_counter()
         truth['visibility'] = signatures(case, config_path, full=rec)
+        vis_s = time.perf_counter() - t1
+        truth['visibility_seconds'] = vis_s
     write_bag(bag_path, rec, _scenario(case), TEST_KIND[case.test['kind']])
     truth['bag'] = str(Path(bag_path))
-    truth['seconds'] = time.perf_counter() - t0
+    truth['seconds'] = time.perf_counter() - t0 - vis_s      # the recording's own (without the signatures)
     return truth
 
 
