@@ -942,6 +942,11 @@ def main(argv: list[str] | None = None) -> int:
             if not 0 < args.duration <= MAX_DURATION:
                 raise ScenarioError(f'--duration must be in (0, {MAX_DURATION:g}] s of sim time, got {args.duration:g}')
             sc = sc.with_(duration=float(args.duration))
+            late = [f'{c} at {t:g} s' for t, c in sc.switches if t >= sc.duration]
+            if late:
+                raise ScenarioError(f'--duration {args.duration:g} s ends the run before the scenario\'s switches '
+                                    f'{", ".join(late)} (s of sim time); give a longer --duration or drop those '
+                                    f'switches from {args.scenario}')
         if sc.duration_problem():
             raise ScenarioError(f'--duration: {sc.duration_problem()}' if args.duration is not None
                                 else sc.duration_problem())

@@ -147,6 +147,11 @@ CASES = [
                                         'lower the rate or start at rest')),
     Case('scenario-exchange-ns', 'graph.exchange_rate 300 Hz (a period of no whole ns)', G + ('up', '{scen_ex300}'),
          2, ('graph.exchange_rate 300 Hz', 'not a whole number of ns', 'divides 1e9')),
+    Case('scenario-duplicate-key', 'a key given twice in a scenario (the last one was taken silently)',
+         G + ('up', '{scen_dupkey}'), 2, ('{scen_dupkey}', "key 'duration' is given twice", 'keep one')),
+    Case('up-duration-before-switch', 'gmrt up --duration shorter than a scheduled switch (was not checked)',
+         G + ('up', '{scen_switch}', '--duration', '10'), 2,
+         ('--duration 10 s ends the run before', 'lqg at 20 s', 'give a longer --duration')),
     Case('up-duration', 'gmrt up --duration 1e-7 (off the 5 ms grid)', G + ('up', str(SCEN), '--duration', '1e-7'), 2,
          ('not a whole number of exchange periods', 'use 0.005 s')),
     Case('up-duration-nan', 'gmrt up --duration nan', G + ('up', str(SCEN), '--duration', 'nan'), 2,
@@ -287,6 +292,11 @@ CASES = [
          G + ('bench', 'determinism', '--load=-1'), 2, ('--load must be an integer in [0, 64]', 'got -1')),
     Case('determinism-runs-zero', 'gmrt bench determinism --runs 0', G + ('bench', 'determinism', '--runs', '0'), 2,
          ('--runs must be an integer in [1, 1000]', 'got 0')),
+    Case('int-option-word', 'a word for an integer option (argparse printed its usage line, then the error)',
+         G + ('doctor-bench', '--cases', 'abc'), 2,
+         ("gmrt doctor-bench: argument --cases: invalid int value: 'abc'", 'see gmrt doctor-bench --help')),
+    Case('missing-argument', 'a command without its required arguments',
+         G + ('doctor',), 2, ('gmrt doctor: the following arguments are required', 'see gmrt doctor --help')),
     Case('determinism-duration-nan', 'gmrt bench determinism --duration nan',
          G + ('bench', 'determinism', '--duration', 'nan'), 2,
          ('--duration must be a number in (0, 1e+06] s of sim time', 'got nan')),
@@ -370,6 +380,10 @@ def _workspace(d: Path) -> dict[str, str]:
     put('scen_fast.yaml', scen.replace('initial: rest', 'initial: tracking').replace(
         'reference: {kind: hold, position: 0.0}', 'reference: {kind: ramp, rate: 0.05, start: 0.1}'))
     put('scen_ex300.yaml', scen.replace('exchange_rate: 200.0', 'exchange_rate: 300.0'))
+    put('scen_dupkey.yaml', scen.replace('duration: 10.0', 'duration: 10.0\nduration: 20.0'))
+    step = (CONFIG / 'scenarios' / 'position_step.yaml').read_text().replace('params: ../azimuth.yaml', f'params: {AZ}')
+    put('scen_switch.yaml', step.replace('controller: position_loop', 'controller: position_loop\n'
+                                          'switches: [{t: 20.0, controller: lqg}]'))
     files['out'] = str(d / 'out')
     files.update(_bags(d))
     files['scenario'] = str(d / 'scenario.yaml')

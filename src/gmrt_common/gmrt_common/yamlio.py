@@ -14,7 +14,7 @@ import yaml
 
 from gmrt_common.errors import InputError
 
-__all__ = ['Loader', 'safe_load', 'load_file', 'YamlFileError', 'MAX_BYTES']
+__all__ = ['Loader', 'StrictLoader', 'safe_load', 'load_file', 'YamlFileError', 'MAX_BYTES']
 
 #: a parameter set or a scenario is a few kB; anything this large is not one (and would take long to parse)
 MAX_BYTES = 16 * 1024 * 1024
@@ -36,6 +36,30 @@ Loader.add_implicit_resolver(
                   |[-+]?\.(?:inf|Inf|INF)
                   |\.(?:nan|NaN|NAN))$''', re.X),
     list('-+0123456789.'))
+
+
+class DuplicateKey(yaml.YAMLError):
+    """A mapping key given twice (:class:`StrictLoader`)."""
+
+
+class StrictLoader(Loader):
+    """:class:`Loader` that refuses a key given twice in one mapping (PyYAML keeps the last one
+    silently): a file a person writes where one of two values would be ignored."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key_node, _ in node.value:
+                try:
+                    key = self.construct_object(key_node, deep=True)
+                    hash(key)
+                except Exception:          # an unhashable key: the base class names it
+                    continue
+                if key in seen:
+                    raise DuplicateKey(f'key {key!r} is given twice (lines {seen[key] + 1} and '
+                                       f'{key_node.start_mark.line + 1}); keep one')
+                seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
 
 
 def safe_load(stream):
@@ -83,7 +107,9 @@ def load_file(path: str | os.PathLike, what: str = 'YAML file', example: str = '
     if not text.strip() or all(not ln.strip() or ln.lstrip().startswith('#') for ln in text.splitlines()):
         raise YamlFileError(f'{path}: the {what} is empty{see}')
     try:
-        return safe_load(text)
+        return yaml.load(text, Loader=StrictLoader)   # noqa: S506 - a SafeLoader
+    except DuplicateKey as exc:
+        raise YamlFileError(f'{path}: {exc}') from None
     except yaml.YAMLError as exc:
         raise YamlFileError(f'{path}: not valid YAML: {_yaml_problem(exc)}') from None
     except RecursionError:

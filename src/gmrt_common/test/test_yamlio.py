@@ -27,3 +27,18 @@ def test_a_word_is_still_refused_with_the_key(tmp_path, config_dir):
     f.write_text(text)
     with pytest.raises(ParamError, match='J_uc'):
         load_params(f)
+
+
+def test_a_key_given_twice_in_a_file_is_refused_naming_both_lines(tmp_path, config_dir):
+    f = tmp_path / 'scenario.yaml'
+    f.write_text('name: step\nduration: 10\nreference:\n  kind: step\n  kind: ramp\n')
+    with pytest.raises(yamlio.YamlFileError, match=r"scenario.yaml: key 'kind' is given twice \(lines 4 and 5\)"):
+        yamlio.load_file(f, 'scenario')
+    # a parameter file too (rcl would keep one of the two without a word)
+    text = (config_dir / 'azimuth.yaml').read_text()
+    g = tmp_path / 'az.yaml'
+    g.write_text(text.replace('J_uc: 10900000.0', 'J_uc: 10900000.0\n      J_uc: 2.0e7', 1))
+    with pytest.raises(ParamError, match="key 'J_uc' is given twice"):
+        load_params(g)
+    # the same text in a string (a bag's stored scenario) still loads as PyYAML does
+    assert yamlio.safe_load('a: 1\na: 2\n') == {'a': 2}
