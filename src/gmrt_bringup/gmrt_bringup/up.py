@@ -473,7 +473,8 @@ class GraphLaunch:
             pacing = (f' paced at {sc.graph.pace:g}x real time (--fast: as fast as it goes)' if sc.graph.pace > 0
                       else ' as fast as it goes')
         self.log(f'{len(specs)} nodes up ({", ".join(s.name for s in specs)}); mode {sc.graph.mode}{pacing}; '
-                 f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else ''))
+                 f'{sc.duration:g} s of sim time' + (f'; recording {self.record}' if self.record else '')
+                 + f'; logs and pids in {self.run_dir}')
         if not self._start_plant(node):
             self.log('could not start the plant (parameter service)')
             return EXIT_NODE_DIED
