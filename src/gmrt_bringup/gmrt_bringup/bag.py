@@ -224,11 +224,29 @@ class BagWriter:
         self.conns[topic] = self.writer.add_connection(qualified(topic), msgtype, typestore=typestore())
         self.counts[topic] = 0
 
+    #: sim time (ns) between chunks written through to the file: a recorder killed with SIGKILL loses at
+    #: most the last second of sim time (rosbags keeps a chunk in memory up to 1 MiB, minutes of a run);
+    #: by the stamps, not the wall clock, so that a run's bag is the same bytes however fast it ran
+    FLUSH_NS = 1_000_000_000
+
     def write(self, topic: str, raw: bytes, t_ns: int | None = None) -> None:
         if self.closed:
             return
-        self.writer.write(self.conns[topic], header_stamp_ns(raw) if t_ns is None else t_ns, raw)
+        t = header_stamp_ns(raw) if t_ns is None else t_ns
+        self.writer.write(self.conns[topic], t, raw)
         self.counts[topic] += 1
+        if t >= getattr(self, '_next_flush', self.FLUSH_NS):
+            self.flush()
+            self._next_flush = (t // self.FLUSH_NS + 1) * self.FLUSH_NS
+
+    def flush(self) -> None:
+        """Write the pending MCAP chunk through to the file (a whole chunk :func:`recover` can read)."""
+        st = getattr(self.writer, 'storage', None)
+        chunk = getattr(st, 'chunk', None)
+        if self.storage != 'mcap' or chunk is None or not hasattr(st, 'close_chunk') or not chunk.msgs:
+            return
+        st.close_chunk()
+        st.bio.flush()
 
     def set_custom(self, key: str, value: str) -> None:
         self.writer.set_custom_data(key, value)

@@ -78,3 +78,25 @@ def test_second_publishers_in_both_runs_are_paired_by_their_closest_values():
         run['drive/current'] = {k: v[o] for k, v in run['drive/current'].items()}
     (row,) = compare_results(a, b, (('drive/current', 'current', 'A'),))
     assert row['identical'], row
+
+
+def test_a_recorder_killed_mid_run_loses_at_most_the_last_second(tmp_path, monkeypatch):
+    """The bag writer writes a whole chunk through to the file every second of sim time (rosbags kept
+    up to 1 MiB in memory: a recorder killed with SIGKILL 5 s into a paced run left a 0-byte MCAP)."""
+    from pathlib import Path
+    import shutil
+    from gmrt_bringup import bag
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import load_scenario
+    root = Path(__file__).resolve().parents[3]
+    sc = load_scenario(root / 'config' / 'scenarios' / 'velocity_step.yaml').with_(duration=3.5)
+    run = GraphRunner(sc).run()
+    monkeypatch.setattr(bag.BagWriter, 'close', lambda self: self.path)     # the recorder never closes it
+    bag.write_graph_bag(tmp_path / 'run', run, sc)
+    partial = tmp_path / 'run.partial'
+    killed = tmp_path / 'killed.partial'
+    shutil.copytree(partial, killed)          # the files as a SIGKILL leaves them (nothing more flushed)
+    monkeypatch.undo()
+    out = bag.recover(killed, tmp_path / 'recovered')
+    got = bag.read_bag(out, ['/plant/measurement'])['plant/measurement']['t']
+    assert got.size and got[-1] >= 2.5, got[-1:]
