@@ -100,3 +100,25 @@ def test_a_recorder_killed_mid_run_loses_at_most_the_last_second(tmp_path, monke
     out = bag.recover(killed, tmp_path / 'recovered')
     got = bag.read_bag(out, ['/plant/measurement'])['plant/measurement']['t']
     assert got.size and got[-1] >= 2.5, got[-1:]
+
+
+def test_a_recording_killed_before_its_first_clock_message_is_recovered(tmp_path, monkeypatch):
+    """What was flushed holds measurements but no /clock yet: how far sim time got is the last message
+    (it was a ValueError traceback)."""
+    from pathlib import Path
+    import shutil
+    from gmrt_bringup import bag
+    from gmrt_sim.graph_runner import GraphRunner
+    from gmrt_sim.graph_scenario import load_scenario
+    root = Path(__file__).resolve().parents[3]
+    sc = load_scenario(root / 'config' / 'scenarios' / 'velocity_step.yaml').with_(duration=2.5)
+    run = GraphRunner(sc).run()
+    late = run['plant/state']['t'] > 2.2                  # /clock (from plant/state) only after 2.2 s
+    run['plant/state'] = {k: np.asarray(v)[late] for k, v in run['plant/state'].items()}
+    monkeypatch.setattr(bag.BagWriter, 'close', lambda self: self.path)
+    bag.write_graph_bag(tmp_path / 'run', run, sc)
+    shutil.copytree(tmp_path / 'run.partial', tmp_path / 'killed.partial')
+    monkeypatch.undo()
+    out = bag.recover(tmp_path / 'killed.partial', tmp_path / 'recovered')
+    status = bag.bag_custom_data(out)['status']
+    assert 'recovered from an interrupted recording' in status and 'sim_time: 2.' in status, status
