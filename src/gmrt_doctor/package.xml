@@ -17,6 +17,7 @@
   <exec_depend>gmrt_sim</exec_depend>
   <exec_depend>gmrt_analysis</exec_depend>
   <exec_depend>gmrt_truth</exec_depend>
+  <exec_depend>gmrt_sweep</exec_depend>
   <exec_depend>gmrt_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
