@@ -24,6 +24,11 @@ the library. Figures (``--json`` keys):
   effect found from on that recording (``indistinguishable_from``: an in-loop
   current sense and K_t on a ramp), never in place of the strict rates.
 
+The independent-truth cases run on the sweep engine (gmrt_sweep, :mod:`.bench_sweep`): an
+embedded Dask LocalCluster by default (``--jobs N`` or ``--workers N`` workers, one per core
+otherwise), an existing cluster with ``--scheduler ADDRESS``, or ``--engine serial``; the rows
+are the same whatever the engine and worker count (bar the seconds).
+
 ``--truth model`` is the earlier bench, named for what it is: the truth is
 the fitting model itself with one effect in the candidate's own
 parametrisation (:mod:`.truth`). It proves the search, not the diagnosis.
@@ -327,68 +332,55 @@ def parse_only(text: str, cases: int) -> list[int]:
 
 
 def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, keep: str | None = None,
-                          progress=None, only: list[int] | None = None, doctor_jobs: int = 1) -> dict:
-    """The bench of `cases` cases drawn with `seed`, `jobs` cases at a time, each diagnosed with
-    `doctor_jobs` processes; `only`: diagnose those case numbers of the plan alone (the figures are then
-    over those cases)."""
+                          progress=True, only: list[int] | None = None, doctor_jobs: int = 1,
+                          engine=None) -> dict:
+    """The bench of `cases` cases drawn with `seed`, each a case of the sweep engine (gmrt_sweep, see
+    :mod:`.bench_sweep`) on `engine` (default: serial for `jobs` 1, else an embedded Dask LocalCluster of
+    `jobs` workers), each diagnosed with `doctor_jobs` processes; `only`: diagnose those case numbers of
+    the plan alone (the figures are then over those cases); `progress`: show the engine's bar."""
     import gmrt_truth
+    from gmrt_sweep import Engine, run_sweep
+    from .bench_sweep import SWEEP_DIR, bench_sweep, decode, harvest, kept_rows, parse_rows
+    if engine is None:
+        engine = Engine('serial') if jobs <= 1 else Engine('dask', workers=jobs)
     plan = gmrt_truth.draw_bench(cases, seed)
     workdir = keep or tempfile.mkdtemp(prefix='doctor-bench-')
     Path(workdir).mkdir(parents=True, exist_ok=True)
     lock = claim_dir(Path(workdir))
-    tick = progress or (lambda done, note='': None)
-    # with --keep, every finished case is streamed to DIR/rows.jsonl and a bench started again on
-    # the same DIR, cases and seed goes on from there (a long bench on a shared machine is interrupted)
-    log = Path(workdir) / 'rows.jsonl' if keep is not None else None
-    rows = _resumed(log, plan, seed) if log is not None else []
-    if only is not None:
-        rows = [r for r in rows if r['case'] in set(only)]
-    done = {r['case'] for r in rows}
-    if rows:
-        tick(len(rows), f'{len(rows)} cases resumed from {log}')
+    # with --keep, every finished case is kept (DIR/sweep/ while the sweep runs, DIR/rows.jsonl after) and a
+    # bench started again on the same DIR, cases and seed goes on from there (a long bench on a shared
+    # machine is interrupted)
     try:
-        args = [(i, c.to_json(), config, workdir, keep is not None, doctor_jobs) for i, c in enumerate(plan)
-                if i not in done and (only is None or i in only)]
-        for a in args:                  # a case the interruption left half-written is made again
-            shutil.rmtree(Path(workdir) / f'case{a[0]:03d}', ignore_errors=True)
-
-        def keep_row(r):
-            rows.append(r)
-            if log is not None:
-                with open(log, 'a') as fh:
-                    fh.write(json.dumps({'seed': seed, 'n': len(plan), **r},
-                                        default=lambda o: o.item() if hasattr(o, 'item') else str(o)) + '\n')
-            tick(len(rows), f"{r['category']}: {r['verdict']}")
-
-        if jobs > 1 and len(args) > 1:
-            import multiprocessing as mp
-            with mp.get_context('spawn').Pool(jobs) as pool:
-                for r in pool.imap_unordered(_star_independent, args):
-                    keep_row(r)
+        if keep is not None:
+            harvest(Path(workdir))              # the rows an interrupted sweep saved
+            rows = kept_rows(Path(workdir), len(plan), seed)
         else:
-            for a in args:
-                keep_row(_star_independent(a))
+            rows = []
+        if only is not None:
+            rows = [r for r in rows if r['case'] in set(only)]
+        done = {r['case'] for r in rows}
+        todo = [i for i in range(len(plan)) if i not in done and (only is None or i in only)]
+        for i in todo:                  # a case the interruption left half-written is made again
+            shutil.rmtree(Path(workdir) / f'case{i:03d}', ignore_errors=True)
+        if todo:
+            sweep = bench_sweep(plan, todo, seed, config, workdir, keep is not None, doctor_jobs)
+            try:
+                res = run_sweep(sweep, Path(workdir) / SWEEP_DIR, engine, progress=bool(progress),
+                                label='doctor-bench')
+            finally:
+                if keep is not None:
+                    harvest(Path(workdir))
+            if keep is not None:
+                rows = kept_rows(Path(workdir), len(plan), seed)
+                rows = [r for r in rows if r['case'] in done or r['case'] in set(todo)]
+            else:
+                rows += parse_rows(decode(res.table), len(plan), seed)
     finally:
         if keep is None:
             shutil.rmtree(workdir, ignore_errors=True)
         os.close(lock)
     rows.sort(key=lambda r: r['case'])
     return summarize_independent(rows)
-
-
-def _resumed(log: Path, plan, seed: int) -> list[dict]:
-    """The rows a bench with the same seed and number of cases already wrote to `log`."""
-    if not log.exists():
-        return []
-    out = {}
-    for line in log.read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except ValueError:
-            continue                     # a line cut off by the interruption
-        if r.pop('seed', None) == seed and r.pop('n', None) == len(plan) and 0 <= r.get('case', -1) < len(plan):
-            out[r['case']] = r
-    return [out[k] for k in sorted(out)]
 
 
 def _star_independent(a):
@@ -611,26 +603,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--config', default=None, help='nominal parameter file (default config/azimuth.yaml)')
     ap.add_argument('--test', default='composite', choices=sorted(TESTS),
                     help="--truth model: the test recorded (default composite); the independent truth draws its own")
-    ap.add_argument('--jobs', type=int, default=1, help='cases diagnosed in parallel (default 1)')
+    ap.add_argument('--jobs', type=int, default=None,
+                    help='cases diagnosed in parallel: --truth independent: the Dask workers, as --workers '
+                         '(default one per core); --truth model: pool processes (default 1)')
     ap.add_argument('--doctor-jobs', type=int, default=None, metavar='N',
-                    help='--truth independent: processes per diagnosis, as gmrt doctor --jobs (default: the '
-                         'cores shared out between the --jobs cases, at least 1); median_seconds is wall time with them')
-    ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, DIR/rows.jsonl) in DIR; run again with the same DIR, '
-                         '--cases and --seed to go on after an interruption')
+                    help='--truth independent: processes per diagnosis, as gmrt doctor --jobs (default 1 on the '
+                         'Dask engine, whose workers cannot start processes; the cores with --engine serial); '
+                         'median_seconds is wall time with them')
+    ap.add_argument('--keep', default=None, metavar='DIR', help='keep the recordings (and each case\'s result, '
+                    'DIR/rows.jsonl; DIR/sweep/ while the sweep runs) in DIR; run again with the same DIR, '
+                    '--cases and --seed to go on after an interruption')
     ap.add_argument('--partial', action='store_true',
-                    help='--truth independent, with --keep: the figures over the cases DIR/rows.jsonl already holds '
+                    help='--truth independent, with --keep: the figures over the cases DIR already holds '
                          '(a bench interrupted, or still running), diagnosing none')
     ap.add_argument('--only', default=None, metavar='LIST',
                     help='--truth independent: diagnose only these cases of the plan, e.g. 3,5,10-12 (the '
                          'plan is the same as the whole bench\'s: --cases and --seed draw it)')
+    from gmrt_sweep import add_engine_arguments
+    add_engine_arguments(ap)
     args = ap.parse_args(argv)
     if args.cases < 1:
         ap.error('--cases must be at least 1')
-    if args.jobs < 1:
+    if args.jobs is not None and args.jobs < 1:
         ap.error('--jobs must be at least 1')
     if args.doctor_jobs is not None and args.doctor_jobs < 1:
         ap.error('--doctor-jobs must be at least 1')
-    doctor_jobs = args.doctor_jobs or max(1, (os.cpu_count() or 1) // args.jobs)
+    engine = None
+    if args.truth == 'independent' and not args.partial:
+        try:
+            engine = _engine(args)
+        except ValueError as exc:
+            print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
+            return 2
+    doctor_jobs = args.doctor_jobs or (max(1, os.cpu_count() or 1) if engine is not None and engine.kind == 'serial'
+                                       else 1)
     only = None
     if args.only is not None:
         if args.truth != 'independent':
@@ -663,12 +669,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.partial:
         if args.truth != 'independent' or args.keep is None:
             ap.error('--partial reads the rows of an independent-truth bench kept with --keep DIR')
-        log = Path(args.keep) / 'rows.jsonl'
-        if not log.exists():
+        from .bench_sweep import LOG, SWEEP_DIR, kept_rows
+        log = Path(args.keep) / LOG
+        if not log.exists() and not (Path(args.keep) / SWEEP_DIR).is_dir():
             print(f'gmrt doctor-bench: {log} does not exist: no bench was kept in {args.keep}', file=sys.stderr)
             return 2
-        import gmrt_truth
-        rows = _resumed(log, gmrt_truth.draw_bench(args.cases, args.seed), args.seed)
+        from gmrt_sweep import SweepError
+        try:
+            rows = kept_rows(Path(args.keep), args.cases, args.seed)
+        except SweepError as exc:
+            print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
+            return 2
         rows = [r for r in rows if only is None or r['case'] in set(only)]
         if not rows:
             print(f'gmrt doctor-bench: {log} holds no case of --cases {args.cases} --seed {args.seed}', file=sys.stderr)
@@ -676,19 +687,56 @@ def main(argv: list[str] | None = None) -> int:
         s = summarize_independent(rows)
         _show(s, args)
         return 0
+    from gmrt_sweep import Interrupted, SweepError
+    import signal
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, _term)
     try:
-        with Progress('doctor-bench', total=args.cases if only is None else len(only)) as bar:
-            tick = (lambda done, note='': bar.update(done, note))
-            if args.truth == 'independent':
-                s = run_bench_independent(args.cases, args.seed, config, args.jobs, args.keep, progress=tick,
-                                          only=only, doctor_jobs=doctor_jobs)
-            else:
-                s = run_bench(args.cases, args.seed, config, args.test, args.jobs, args.keep, progress=tick)
+        if args.truth == 'independent':
+            s = run_bench_independent(args.cases, args.seed, config, keep=args.keep, only=only,
+                                      doctor_jobs=doctor_jobs, engine=engine)
+        else:
+            with Progress('doctor-bench', total=args.cases) as bar:
+                s = run_bench(args.cases, args.seed, config, args.test, args.jobs or 1, args.keep,
+                              progress=lambda done, note='': bar.update(done, note))
     except BenchBusy as exc:
         print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
+        return 130
+    except SweepError as exc:
+        print(f'gmrt doctor-bench: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, old)
     _show(s, args)
     return 0
+
+
+def _engine(args):
+    """The sweep engine of the options; --jobs N is the Dask workers (as --workers N). ValueError: one line."""
+    from gmrt_sweep import SweepError, engine_from_args
+    if args.jobs is not None:
+        if args.engine == 'serial' and args.jobs > 1:
+            raise ValueError(f'--jobs {args.jobs} diagnoses cases in parallel on the Dask engine; --engine serial '
+                             f'runs them one after another (drop one of the two)')
+        if args.scheduler is not None:
+            raise ValueError('--jobs sets the workers of the embedded cluster; with --scheduler the cluster has '
+                             'the workers it has (drop --jobs)')
+        if args.workers is not None and args.workers != args.jobs:
+            raise ValueError(f'--jobs {args.jobs} and --workers {args.workers} both set the Dask workers; give one')
+        if args.engine == 'dask':
+            args.workers = args.jobs
+    if args.doctor_jobs is not None and args.doctor_jobs > 1 and args.engine == 'dask':
+        raise ValueError(f'--doctor-jobs {args.doctor_jobs}: a Dask worker cannot start processes of its own; the '
+                         f'workers diagnose cases in parallel (--jobs / --workers), or use --engine serial')
+    try:
+        return engine_from_args(args)
+    except SweepError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def _show(s: dict, args) -> None:
