@@ -169,7 +169,7 @@ def fleet_main(args) -> int:
     old = signal.signal(signal.SIGTERM, _term)
     t0 = time.perf_counter()
     try:
-        fleet.clean(out)
+        fleet.clean(out, sweep)
         if fleet.complete(out, sweep):
             engine = Engine('serial')           # every antenna saved: nothing to start a cluster for
         with engine.open() as ex:

@@ -125,7 +125,10 @@ def run_antenna(spec: dict, seed) -> dict:
     from .threads import single_threaded_blas
     single_threaded_blas()
     rec_path, model = spec['recording'], spec['model']
-    p = load_params(model)
+    try:
+        p = load_params(model)
+    except InputError as exc:           # changed since the command checked it
+        return _refused(f'model config refused: {exc}')
     try:
         rec = read_recording(rec_path, kind=spec['test'] or None, motor_only=p.sim.load == 'motor_only')
         d = diagnose(rec, p, candidates=candidates(spec['only']), jobs=int(spec['jobs']),
@@ -170,20 +173,22 @@ def _umask() -> int:
     return m
 
 
-def clean(out: Path) -> None:
-    """Remove what a killed run left half-written: temporary antenna folders, and the refused antennas' rows
-    (a rerun tries them again)."""
+def clean(out: Path, sweep) -> None:
+    """Before `sweep` runs in OUT: remove the temporary antenna folders a killed run left, and the refused
+    antennas' rows (a rerun tries them again); a folder holding another sweep is left to the engine to refuse."""
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
     from gmrt_sweep import read_results
-    if not out.is_dir():
+    folder = out / SWEEP_DIR
+    try:
+        same = json.loads((folder / 'sweep.json').read_text()).get('fingerprint') == sweep.fingerprint()
+    except (OSError, ValueError):
+        same = False
+    if not same:
         return
     for p in out.glob('.*.tmp'):
         if p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
-    folder = out / SWEEP_DIR
-    if not folder.is_dir():
-        return
     t = read_results(folder)
     if 'error' not in t.column_names or not t.num_rows:
         return
