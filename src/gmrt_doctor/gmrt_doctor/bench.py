@@ -339,7 +339,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
     `jobs` workers), each diagnosed with `doctor_jobs` processes; `only`: diagnose those case numbers of
     the plan alone (the figures are then over those cases); `progress`: show the engine's bar."""
     import gmrt_truth
-    from gmrt_sweep import Engine, run_sweep
+    from gmrt_sweep import Engine, Interrupted, run_sweep
     from .bench_sweep import SWEEP_DIR, bench_sweep, decode, harvest, kept_rows, parse_rows
     if engine is None:
         engine = Engine('serial') if jobs <= 1 else Engine('dask', workers=jobs)
@@ -367,6 +367,15 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
             try:
                 res = run_sweep(sweep, Path(workdir) / SWEEP_DIR, engine, progress=bool(progress),
                                 label='doctor-bench')
+            except Interrupted:
+                if keep is None:
+                    raise Interrupted('interrupted: the cases diagnosed are not kept (no --keep DIR); give '
+                                      '--keep DIR to resume a bench') from None
+                harvest(Path(workdir))
+                want = done | set(todo)
+                n = sum(r['case'] in want for r in kept_rows(Path(workdir), len(plan), seed))
+                raise Interrupted(f'interrupted: {n} of {len(want)} cases kept in {Path(workdir) / "rows.jsonl"}; '
+                                  f'run the same command again to resume') from None
             finally:
                 if keep is not None:
                     harvest(Path(workdir))
