@@ -45,14 +45,15 @@ def run_case(spec: dict, seed) -> dict:
 
 
 def bench_sweep(plan: list, todo: list[int], seed: int, config: str, workdir: str, keep: bool, doctor_jobs: int):
-    """The sweep of the plan's cases `todo` (indices); the cost of a case is its test's duration (s)."""
+    """The sweep of the plan's cases `todo` (indices), paths made absolute (a remote worker sees the same
+    files); the cost of a case is its test's duration (s)."""
     from gmrt_sweep import Case, Sweep
     cases = []
     for i in todo:
         c = plan[i]
         key = f'case{i:03d}'
-        spec = {'case': i, 'category': c.category, 'case_json': c.to_json(), 'config': str(config),
-                'workdir': str(workdir), 'keep': bool(keep), 'doctor_jobs': int(doctor_jobs),
+        spec = {'case': i, 'category': c.category, 'case_json': c.to_json(), 'config': str(Path(config).resolve()),
+                'workdir': str(Path(workdir).resolve()), 'keep': bool(keep), 'doctor_jobs': int(doctor_jobs),
                 'bench_seed': int(seed), 'bench_cases': len(plan)}
         cases.append(Case(key, spec, group=key, cost=float(c.test.get('duration', 60.0))))
     return Sweep('doctor-bench', 'gmrt_doctor.bench_sweep:run_case', cases, seed=int(seed))

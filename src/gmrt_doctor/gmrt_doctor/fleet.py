@@ -121,7 +121,7 @@ def run_antenna(spec: dict, seed) -> dict:
     from .cli import candidates
     from .diagnose import diagnose
     from .recording import RecordingError
-    from .report import write_outputs
+    from .report import json_safe, write_outputs
     from .threads import single_threaded_blas
     single_threaded_blas()
     rec_path, model = spec['recording'], spec['model']
@@ -144,7 +144,7 @@ def run_antenna(spec: dict, seed) -> dict:
                 'uncertainty': e['uncertainty'], 'units': e['units']} for e in js['effects']]
     share = js.get('explained_share')
     return {'verdict': d.verdict, 'error': '', 'small': bool(d.remainder.get('small', False)),
-            'effects_json': json.dumps(effects, default=_plain, allow_nan=True),
+            'effects_json': json.dumps(json_safe(effects), default=_plain, allow_nan=False),
             'explained_share': float('nan') if share is None else float(share), 'seconds': float(d.seconds),
             'simulations': int(d.n_sims), 'test_kind': str(rec.kind), 'duration_s': float(rec.duration)}
 
