@@ -66,19 +66,25 @@ def _group_usage(group: str) -> str:
                      + [f'  {k:<{width}}  {COMMANDS[k][1]}' for k in keys])
 
 
-def _one_line_usage_errors() -> None:
-    """argparse's errors of every command as one line naming the command and --help (argparse prints the
+def _one_line_error(self, message):
+    """argparse's error of a command as one line naming the command and --help (argparse prints the
     usage line and then the error: two lines for a word given to a number option), exit status 2."""
-    import argparse
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: {message} (see {self.prog} --help)\n')
-    argparse.ArgumentParser.error = error
+    self.exit(2, f'{self.prog}: {message} (see {self.prog} --help)\n')
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one gmrt command (its argparse errors in one line while it runs)."""
+    import argparse
+    before = argparse.ArgumentParser.error
+    argparse.ArgumentParser.error = _one_line_error
+    try:
+        return _main(argv)
+    finally:
+        argparse.ArgumentParser.error = before
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    _one_line_usage_errors()
     if not argv or argv[0] in ('-h', '--help', 'help'):
         print(_usage())
         return 0

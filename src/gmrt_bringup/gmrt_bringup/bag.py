@@ -383,7 +383,7 @@ def recover(partial: str | Path, out: str | Path | None = None) -> Path:
         raise BagError(f'{files[0]}: no complete message to recover (the file ends inside its first chunk)')
     custom = _metadata_custom(bagdir) or _sidecar_custom(bagdir)
     clock = [cid for cid, (topic, _) in channels.items() if topic == '/clock']
-    # how far sim time got: the last /clock message (the last message of any topic before the first /clock)
+    # how far sim time got: the last /clock message (the last message of any topic when no /clock was recorded)
     last = max([t for cid, t, _ in msgs if cid in clock] or [t for _, t, _ in msgs])
     custom['status'] = custom_yaml({'ended': f'recovered from an interrupted recording ({len(msgs)} messages)',
                                     'sim_time': last / 1e9}).strip()

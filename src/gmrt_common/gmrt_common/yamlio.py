@@ -50,10 +50,13 @@ class StrictLoader(Loader):
         if isinstance(node, yaml.MappingNode):
             seen = {}
             for key_node, _ in node.value:
+                if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == 'tag:yaml.org,2002:merge':
+                    continue               # a complex or merge key: the base class takes it as it does
                 try:
                     key = self.construct_object(key_node, deep=True)
                     hash(key)
-                except Exception:          # an unhashable key: the base class names it
+                except Exception:          # a key it cannot make: the base class names it
+                    self.recursive_objects.pop(key_node, None)
                     continue
                 if key in seen:
                     raise DuplicateKey(f'key {key!r} is given twice (lines {seen[key] + 1} and '

@@ -240,12 +240,12 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
     row['visible'] = all(v['visible'] for v in truth.get('visibility', []))
     # families the doctor said it cannot tell its effects from (on this recording)
     row['indistinguishable'] = sorted({f for e in found for f in e.get('indistinguishable_from', [])} - set(fams))
-    told = set(fams) | set(row['indistinguishable'])
+    row['found_indistinguishable'] = [list(e.get('indistinguishable_from', [])) for e in found]
     cat = truth['category']
     if cat == 'single':
         row['right'] = d.verdict == tf[0]
         row['right_or_indistinguishable'] = row['right'] or (
-            bool(found) and tf[0] in found[0].get('indistinguishable_from', []))
+            bool(found) and d.verdict == found[0]['effect'] and tf[0] in found[0].get('indistinguishable_from', []))
         if row['right']:
             row['param_error'] = independent_param_error(truth['effects'][0], found[0], p)
             row['params'] = found[0]['params']
@@ -255,12 +255,22 @@ def run_case_independent(i: int, case_json: str, config: str, workdir: str, keep
     elif cat == 'two':
         row['right'] = set(tf) <= set(fams)
         row['one_of_two'] = bool(set(tf) & set(fams))
-        row['right_or_indistinguishable'] = set(tf) <= told
+        row['right_or_indistinguishable'] = _matched(tf, found)
     else:
         row['right'] = d.verdict not in FAMILIES
     if not keep:
         shutil.rmtree(bag, ignore_errors=True)
     return row
+
+
+def _matched(truth_families: list[str], found: list[dict]) -> bool:
+    """Each truth family matched to an effect found of its own, one to one: the same family, or one that
+    effect was reported indistinguishable from."""
+    import itertools
+    def fits(fam, e):
+        return e['effect'] == fam or fam in e.get('indistinguishable_from', [])
+    return any(all(fits(f, e) for f, e in zip(truth_families, pick))
+               for pick in itertools.permutations(found, len(truth_families)))
 
 
 def _rate_told(rows: list[dict]) -> float | None:
@@ -336,7 +346,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
                           engine=None) -> dict:
     """The bench of `cases` cases drawn with `seed`, each a case of the sweep engine (gmrt_sweep, see
     :mod:`.bench_sweep`) on `engine` (default: serial for `jobs` 1, else an embedded Dask LocalCluster of
-    `jobs` workers), each diagnosed with `doctor_jobs` processes; `only`: diagnose those case numbers of
+    `jobs` workers; the command line gives it: ``--jobs 1`` alone is serial too), each diagnosed with `doctor_jobs` processes; `only`: diagnose those case numbers of
     the plan alone (the figures are then over those cases); `progress`: show the engine's bar."""
     import gmrt_truth
     from gmrt_sweep import Engine, Interrupted, run_sweep
@@ -366,7 +376,7 @@ def run_bench_independent(cases: int, seed: int, config: str, jobs: int = 1, kee
             sweep = bench_sweep(plan, todo, seed, config, workdir, keep is not None, doctor_jobs)
             try:
                 res = run_sweep(sweep, Path(workdir) / SWEEP_DIR, engine, progress=bool(progress),
-                                label='doctor-bench')
+                                label='doctor-bench', flush_seconds=0.0)   # a case is minutes: keep each at once
             except Interrupted:
                 if keep is None:
                     raise Interrupted('interrupted: the cases diagnosed are not kept (no --keep DIR); give '
@@ -614,7 +624,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="--truth model: the test recorded (default composite); the independent truth draws its own")
     ap.add_argument('--jobs', type=int, default=None,
                     help='cases diagnosed in parallel: --truth independent: the Dask workers, as --workers '
-                         '(default one per core); --truth model: pool processes (default 1)')
+                         '(default one per core; 1: one case at a time in this process, no cluster); --truth '
+                         'model: pool processes (default 1)')
     ap.add_argument('--doctor-jobs', type=int, default=None, metavar='N',
                     help='--truth independent: processes per diagnosis, as gmrt doctor --jobs (default 1 on the '
                          'Dask engine, whose workers cannot start processes; the cores with --engine serial); '
@@ -728,6 +739,8 @@ def main(argv: list[str] | None = None) -> int:
 def _engine(args):
     """The sweep engine of the options; --jobs N is the Dask workers (as --workers N). ValueError: one line."""
     from gmrt_sweep import SweepError, engine_from_args
+    if args.jobs == 1 and args.scheduler is None and args.workers is None:
+        args.engine = 'serial'          # one case at a time: in this process, as before the engine (no cluster)
     if args.jobs is not None:
         if args.engine == 'serial' and args.jobs > 1:
             raise ValueError(f'--jobs {args.jobs} diagnoses cases in parallel on the Dask engine; --engine serial '

@@ -159,6 +159,16 @@ def fleet_main(args) -> int:
                              f'the antennas in parallel (--workers), or use --engine serial')
         if out.exists() and not out.is_dir():
             raise ValueError(f'--out {out}: a file is there; give a folder')
+        src, dst = Path(args.recording).resolve(), out.resolve()
+        if dst == src or src in dst.parents or dst in src.parents:
+            raise ValueError(f'--out {out}: the fleet\'s outputs would go '
+                             + ('into the folder of recordings' if dst == src or src in dst.parents
+                                else 'around the folder of recordings')
+                             + f' ({args.recording}), over or among the recordings; give a folder outside it')
+        if args.test is not None:
+            from .recording import TEST_KINDS
+            if args.test not in TEST_KINDS:
+                raise ValueError(f"--test {args.test!r}: not a test kind; choose from {', '.join(TEST_KINDS)}")
     except (ValueError, SweepError) as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
         return 2
@@ -173,10 +183,14 @@ def fleet_main(args) -> int:
         if fleet.complete(out, sweep):
             engine = Engine('serial')           # every antenna saved: nothing to start a cluster for
         with engine.open() as ex:
-            res = run_sweep(sweep, out / fleet.SWEEP_DIR, ex, label='doctor fleet')   # OUT made once the engine is up
+            res = run_sweep(sweep, out / fleet.SWEEP_DIR, ex, label='doctor fleet',   # OUT made once the engine is up
+                            flush_seconds=0.0)                         # an antenna is minutes: keep each at once
             workers = ex.workers
     except Interrupted as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:                   # while the cluster starts, before the sweep runs
+        print(f'{prog}: interrupted before the fleet ran; nothing diagnosed yet', file=sys.stderr)
         return 130
     except SweepError as exc:
         print(f'{prog}: {exc}', file=sys.stderr)

@@ -98,6 +98,7 @@ class Effect:
         return {'effect': h.effect, 'form': h.form, 'acts_at': h.acts_at, 'params': self.params,
                 'uncertainty': self.sd, 'units': h.units, 'explained_share': self.share,
                 'alternative_forms': h.alternative_forms, 'indistinguishable_from': h.indistinguishable,
+                'judged_on': (h.one_signal or {}).get('signal') if (h.one_signal or {}).get('picked') else None,
                 'description': self.candidate.doc}
 
 
@@ -288,6 +289,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                        'ranking': [h.key for h in hk if h.status == 'fitted'][:8], 'scores': _scores(hk)})
         remaining = max(obj.cost(current.pred, 'heldout') - obj.n['heldout'], 1e-9)
         more = ck.share * excess0 / remaining if ck is not None else 0.0
+        rounds[-1]['share_of_remaining'] = more
         if ck is None or more < NEXT_SHARE:
             alone = _one_signal_pick(hk, left.get('mismatched_signals') or [], have)
             if alone is not None:
@@ -295,8 +297,8 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                 ev['picked'] = True
                 alone.notes.append(f'it moves {ev["signal"]} alone, and is judged there: it explains '
                                    f'{100 * ev["share"]:.0f} % of what remained of that signal\'s mismatch on the '
-                                   f'held-out blocks (z = {ev["z"]:.3g}; {100 * more:.2g} % of all that remained, '
-                                   f'most of it in other signals)')
+                                   f'held-out blocks (z = {ev["z"]:.3g}); {100 * alone.share * excess0 / remaining:.2g} '
+                                   f'% of all that remained, the rest in other signals')
                 rounds[-1]['picked'] = alone.key
                 rounds[-1]['judged_on'] = ev['signal']
                 ck, more = alone, ev['share']

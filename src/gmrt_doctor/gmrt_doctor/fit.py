@@ -423,7 +423,8 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
             names = sorted(moved)
             n_m = sum(int(obj.mask[x]['train'].sum()) for x in names)
             c_m = sum(float(np.sum(res.rho[x][obj.mask[x]['train']] ** 2)) for x in names)
-            infl = c_m / max(n_m - res.k, 1) * corr_time(res.rho, names)
+            # (at least the floor: a model-made encoder reading can match to the bit, a residual of 0)
+            infl = max(c_m / max(n_m - res.k, 1), 1.0) * corr_time(res.rho, names)
         dmin = min(steps) if steps else math.inf
         res.sd = {name: 0.0 for name in res.params}
         res.notes.append(f'neighbouring bit counts cost {dmin / infl:.3g} noise units more')

@@ -160,6 +160,9 @@ def _write_whole(target: Path, write) -> None:
         os.chmod(tmp, 0o777 & ~_umask())
         write(tmp)
         if target.exists():
+            if _is_bag(target) or not (target / 'diagnosis.json').exists():
+                raise FleetError(f'{target}: there already, and not an earlier diagnosis of this fleet; '
+                                 f'give another --out')
             shutil.rmtree(target)
         os.rename(tmp, target)
     except BaseException:

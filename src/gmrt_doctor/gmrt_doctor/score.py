@@ -61,7 +61,7 @@ import math
 import numpy as np
 from scipy import stats
 
-from .fit import FitResult
+from .fit import FitResult, corr_time
 from .objective import Objective
 from .replay import Prediction
 
@@ -254,15 +254,20 @@ def _one_signal(obj: Objective, rho0: dict, f: FitResult, m: int) -> dict | None
     msk = obj.mask[n]['heldout']
     r0, r1 = rho0[n][msk], f.rho[n][msk]
     J0, J1 = float(r0 @ r0), float(r1 @ r1)
-    if J0 <= 0.0 or r0.size < 10:
+    excess = J0 - r0.size
+    if r0.size < 10 or excess <= 0.05 * J0:        # nothing above the floor there on the held-out blocks
         return None
     d = r0 - r1
     var = max(float(np.mean(r1 ** 2)), 1.0) * float(d @ d)
-    z = float(r0 @ d) / math.sqrt(max(f.tau, 1.0) * var) if var > 0 else 0.0
+    # the correlation time of this signal's own residual (an encoder's staircase is slower than the
+    # analog channels' the fit's tau is measured on)
+    tau = corr_time({n: f.rho[n][obj.mask[n]['all']]}, [n])
+    z = float(r0 @ d) / math.sqrt(max(tau, 1.0) * var) if var > 0 else 0.0
     gain = 1.0 - J1 / J0
     pval = float(stats.norm.sf(z))
     sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG) or z >= Z_STRONG)
-    return {'signal': n, 'gain': gain, 'z': z, 'share': (J0 - J1) / max(J0 - r0.size, 1e-9), 'significant': sig}
+    return {'signal': n, 'gain': gain, 'z': z, 'tau': tau, 'share': min(max((J0 - J1) / excess, 0.0), 1.0),
+            'significant': sig}
 
 
 def _order(hyps: list[Hypothesis]) -> list[Hypothesis]:

@@ -399,6 +399,8 @@ def test_a_coarser_encoder_beside_a_backlash_of_another_form_is_judged_on_the_en
     assert d.effects[1].params['encoder_bits'] == 15
     ev = d.effects[1].hypothesis.one_signal
     assert ev['signal'] == 'encoder' and ev['picked'] and ev['share'] >= SIGNAL_SHARE
-    assert d.effects[1].share < 0.05            # of the whole: the rule that stops selection would not add it
+    from gmrt_doctor.diagnose import NEXT_SHARE
+    assert d.rounds[1]['share_of_remaining'] < NEXT_SHARE      # the whole-data rule would have stopped
     assert d.rounds[1]['judged_on'] == 'encoder'
+    assert d.as_json()['effects'][1]['judged_on'] == 'encoder'
     assert 'of what remained in encoder' in d.effects[1].explains

@@ -142,3 +142,15 @@ def test_fleet_bad_folders_are_one_line_exit_2(fleet_dir, config_dir, tmp_path, 
     assert main([str(fleet_dir / 'recs' / 'C00'), '--model', cfg, '--out', str(tmp_path / 'o'), '--engine',
                  'serial']) == 2
     assert '--fleet' in capsys.readouterr().err and not (tmp_path / 'o').exists()
+    # the outputs over or among the recordings (OUT/<antenna>/ would replace the antenna's bag), and a
+    # test kind that is not one: refused before anything runs, the recordings untouched
+    recs = fleet_dir / 'recs'
+    before = sorted(str(p.relative_to(recs)) for p in recs.rglob('*'))
+    for out, what in ((recs, 'into the folder of recordings'), (recs / 'results', 'into the folder of recordings'),
+                      (fleet_dir, 'around the folder of recordings')):
+        assert main([str(recs), '--fleet', '--model', cfg, '--out', str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and what in err and 'give a folder outside it' in err, err
+    assert main([str(recs), '--fleet', '--model', cfg, '--out', str(tmp_path / 'o'), '--test', 'bogus']) == 2
+    assert "--test 'bogus': not a test kind" in capsys.readouterr().err and not (tmp_path / 'o').exists()
+    assert sorted(str(p.relative_to(recs)) for p in recs.rglob('*')) == before

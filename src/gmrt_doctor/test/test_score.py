@@ -57,3 +57,12 @@ def test_the_tie_rules_keep_their_order_and_promote_only_a_plant_change(tell_apa
     # another sensor inside a loop is not "a plant change"
     hyps = [_h('current_sense_gain/loop', 0.95), _h('tacho_gain/loop', 0.949)]
     assert pick(hyps, obj=None)[1].key == 'current_sense_gain/loop'
+
+
+def test_the_bench_counts_an_indistinguishable_family_only_one_to_one():
+    from gmrt_doctor.bench import _matched
+    kt = {'effect': 'torque_constant', 'indistinguishable_from': ['current_sense_gain']}
+    off = {'effect': 'tacho_offset', 'indistinguishable_from': []}
+    assert _matched(['tacho_offset', 'current_sense_gain'], [kt, off])      # each truth has its own effect
+    assert not _matched(['torque_constant', 'current_sense_gain'], [kt])    # one effect is not two
+    assert not _matched(['tacho_offset', 'current_sense_gain'], [off])
