@@ -416,7 +416,7 @@ def _uncertainty(cand, params, p, ev, res: FitResult, obj: Objective) -> None:
                     _, rho_w, c_w, _ = ev(w)
                     steps.append(c_w - res.cost_train)
                     if rho_w is not None and res.rho is not None:
-                        moved |= {n for n in obj.names if np.any(np.abs(rho_w[n] - res.rho[n]) > 1e-9)}
+                        moved |= set(obj.moved(rho_w, res.rho))
         if moved and len(moved) < len(obj.names):
             # the bit count moves some signals alone (an encoder outside the loop): the residual the
             # others carry (another effect's, left over) is not the noise of the step to the next count

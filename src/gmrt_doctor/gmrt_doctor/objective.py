@@ -283,6 +283,12 @@ class Objective:
             np.add.at(out, pos, rho[n][m] ** 2)
         return out
 
+    def moved(self, rho_a: dict, rho_b: dict) -> list[str]:
+        """The signals whose residual differs between two predictions on the samples compared (beyond
+        1e-9 noise units): a candidate that moves one signal alone leaves every other one to the bit."""
+        return [n for n in self.names
+                if np.any(np.abs((rho_a[n] - rho_b[n])[self.mask[n]['all']]) > 1e-9)]
+
     def signal_costs(self, pred: Prediction, part: str = 'all', rho: dict | None = None) -> dict[str, float]:
         rho = self.rho(pred) if rho is None else rho
         return {n: float(np.sum(rho[n][self.mask[n][part]] ** 2)) for n in self.names}

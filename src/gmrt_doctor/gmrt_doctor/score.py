@@ -213,8 +213,7 @@ def score_fits(fits: list[FitResult], base: Prediction, obj: Objective, located:
             pval = float(stats.norm.sf(z))
         else:
             z, pval = 0.0, 1.0
-        sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG)
-                   or z >= Z_STRONG)
+        sig = _significant(pval, gain, z, m)
         notes = base_kw.pop('notes')
         if not sig:
             notes.append(f'does not beat the base model significantly (held-out gain {100 * gain:.2f} %, '
@@ -236,6 +235,11 @@ def score_fits(fits: list[FitResult], base: Prediction, obj: Objective, located:
     return hyps
 
 
+def _significant(pval: float, gain: float, z: float, m: int) -> bool:
+    """The significance rule (module docstring), `m` the families fitted (Bonferroni)."""
+    return bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG) or z >= Z_STRONG)
+
+
 def _one_signal(obj: Objective, rho0: dict, f: FitResult, m: int) -> dict | None:
     """The held-out evidence of a candidate that moves one signal alone (an encoder's count, a DAQ
     channel's scale or offset), on that signal: its gain, z and share of that signal's excess, and
@@ -243,11 +247,7 @@ def _one_signal(obj: Objective, rho0: dict, f: FitResult, m: int) -> dict | None
     in other channels (a first effect of another form than the library's) such a candidate's share of
     the whole is tiny however well it explains its own signal (bench seed 2 case 108: a 15-bit encoder
     took the encoder's excess down by 70 % and 0.4 % of the whole)."""
-    moved = []
-    for n in obj.names:
-        d = rho0[n] - f.rho[n]
-        if np.any(np.abs(d[obj.mask[n]['all']]) > 1e-9):
-            moved.append(n)
+    moved = obj.moved(rho0, f.rho)
     if len(moved) != 1:
         return None
     n = moved[0]
@@ -265,7 +265,7 @@ def _one_signal(obj: Objective, rho0: dict, f: FitResult, m: int) -> dict | None
     z = float(r0 @ d) / math.sqrt(max(tau, 1.0) * var) if var > 0 else 0.0
     gain = 1.0 - J1 / J0
     pval = float(stats.norm.sf(z))
-    sig = bool(((pval < ALPHA / m) and gain >= MIN_GAIN) or (gain >= BIG_GAIN and z >= Z_BIG) or z >= Z_STRONG)
+    sig = _significant(pval, gain, z, m)
     return {'signal': n, 'gain': gain, 'z': z, 'tau': tau, 'share': min(max((J0 - J1) / excess, 0.0), 1.0),
             'significant': sig}
 
