@@ -22,6 +22,17 @@ def _lib(*families):
     return [c for c in library() if c.family in families or c.key in families]
 
 
+def _truth_bag(tmp_path, seed: int, i: int):
+    """Case `i` of the independent truth's 110-case bench plan of `seed`, simulated on config/azimuth.yaml
+    into tmp_path/bag: (the case, the bag's path)."""
+    import os
+    import gmrt_truth
+    from gmrt_truth.cases import draw_bench
+    c = draw_bench(110, seed)[i]
+    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    return c, tmp_path / 'bag'
+
+
 # ------------------------------------------------------------------ nuisances
 def test_mains_line_found_and_projected_out():
     from gmrt_doctor.mains import estimate
@@ -97,14 +108,11 @@ def test_a_brush_drop_is_named_in_its_own_form(tmp_path, azimuth):
     truth's own shape (V_b tanh(I / 1.1 A)) on a PRBS; the current loop hides it at any steady current, the
     reversals show it. Named motor_resistance in its brush_drop form, the plateau within 10 % (a smooth
     knee fitted by a piecewise-linear one), not a constant change of R_m."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
-    c = draw_bench(110, 0)[67]
+    c, _ = _truth_bag(tmp_path, 0, 67)
     assert c.effects[0]['form'] == 'brush_drop'
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('motor_resistance', 'delay/demand'),
                  jobs=2, max_effects=1)
     assert d.verdict == 'motor_resistance', [(h.key, h.z, h.notes) for h in d.hypotheses[:3]]
@@ -117,14 +125,11 @@ def test_a_soft_limit_with_a_knee_is_not_a_torque_saturation(tmp_path, azimuth):
     """Independent truth (bench plan case 101, seed 0): a soft current limit inside the MCC card, linear to
     51 A, then tanh towards 70 A. The torque constant's saturation (also linear to a knee, then bent) fits
     almost as well; the soft limit's knee and asymptote fit the truth's and it wins on held-out data."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
-    c = draw_bench(110, 0)[101]
+    c, _ = _truth_bag(tmp_path, 0, 101)
     t = c.effects[0]['params']
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth,
                  candidates=_lib('current_saturation/soft', 'torque_constant/saturation'), jobs=2, max_effects=1)
     assert d.verdict == 'current_saturation', [(h.key, h.gain, h.notes) for h in d.hypotheses[:2]]
@@ -136,13 +141,10 @@ def test_a_soft_limit_with_a_knee_is_not_a_torque_saturation(tmp_path, azimuth):
 def test_a_lower_pi_resistor_is_told_from_a_lower_loop_gain(tmp_path, azimuth):
     """Independent truth (bench plan case 83, seed 0): the MCC PI's R22 at 0.35 of Table 2.3 on a PRBS: the
     proportional gain falls, the integral gain does not. Named in its own form with R22 within 5 %."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
-    c = draw_bench(110, 0)[83]
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    c, _ = _truth_bag(tmp_path, 0, 83)
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('current_loop_bandwidth'), jobs=2,
                  max_effects=1)
     assert d.verdict == 'current_loop_bandwidth'
@@ -155,15 +157,12 @@ def test_a_coarse_dac_is_read_off_the_recorded_demand(tmp_path, azimuth):
     """Independent truth (bench plan case 52, seed 0): an 8-bit DAC where 12 bits are configured, on a
     position ramp. The recording carries its applied demand, which drives the replay, so no fit can see
     the DAC; the demand's two levels 16 codes apart say it (gmrt_doctor.dac)."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
     from gmrt_doctor.report import model_changes
-    c = draw_bench(110, 0)[52]
+    c, _ = _truth_bag(tmp_path, 0, 52)
     assert c.effects[0]['form'] == 'dac_coarse'
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('delay/demand'), jobs=2, max_effects=1)
     assert d.verdict == 'quantization'
     e = d.effects[-1]
@@ -283,14 +282,11 @@ def test_a_small_effect_is_named_on_its_held_out_evidence(azimuth, tmp_path, cas
     current loop leaves every signal within its noise floor, but the held-out blocks confirm it at z >> 10:
     named, marked small, R_m within 2 % of the truth's. A null recording of the plan with a candidate that
     does gain (an amplifier voltage limit, z about 6) stays `none`."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
     from gmrt_doctor.score import Z_STRONG
-    c = draw_bench(110, 0)[case]
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
+    c, _ = _truth_bag(tmp_path, 0, case)
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib(
         'motor_resistance', 'current_saturation/amplifier_voltage', 'delay/demand'), jobs=2, max_effects=1)
     assert not d.located['mismatched_signals']
@@ -308,14 +304,11 @@ def test_wind_samples_of_a_continuous_gust_are_not_held(tmp_path, azimuth):
     recorded at 20 Hz as readings of a continuous gust. Held sample by sample (as the graph's plant holds
     its wind node's), it lags the gust by 25 ms and the loop's answer left cmd A 1.6 times its floor, named
     a gearbox stiffness; read through its samples, every signal is at its floor."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
-    c = draw_bench(110, 1)[0]
+    c, _ = _truth_bag(tmp_path, 1, 0)
     assert not c.effects and c.test.get('wind')
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('stiffness/gearbox'), jobs=2,
                  max_effects=1)
     assert d.nuisance['wind_samples'] == 'sampled'
@@ -328,16 +321,13 @@ def test_a_channel_offset_beside_a_large_effect_is_found_second(tmp_path, azimut
     with the whole library it was not among the families carried into the second round (here: one family
     carried, a structure stiffness that fits the first round better); a channel's own error needs no
     simulation and is tried in every round."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor import diagnose as pipeline
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
     monkeypatch.setattr(pipeline, 'NEXT_FAMILIES', 1)
-    c = draw_bench(110, 1)[43]
+    c, _ = _truth_bag(tmp_path, 1, 43)
     assert [e['form'] for e in c.effects] == ['bull_gear', 'daq_channel']
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth,
                  candidates=_lib('backlash', 'stiffness/structure', 'tacho_offset/channel'), jobs=2, max_effects=2)
     assert [e.hypothesis.key for e in d.effects] == ['backlash/mesh', 'tacho_offset/channel'], d.rounds
@@ -348,14 +338,11 @@ def test_a_coarser_encoder_left_alone_above_its_floor_is_tried(tmp_path, azimuth
     """Independent truth (bench plan case 39, seed 1): Stribeck friction and a 15-bit truncating encoder
     where 17 bits are configured. Against the nominal model the encoder's family lowers nothing; once the
     friction is in, the encoder is the one signal left above its floor, and its family is tried."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import diagnose
-    c = draw_bench(110, 1)[39]
+    c, _ = _truth_bag(tmp_path, 1, 39)
     assert [e['form'] for e in c.effects] == ['stribeck', 'encoder_truncating']
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('coulomb_friction/stribeck', 'quantization'),
                  jobs=2, max_effects=2)
     assert [e.hypothesis.key for e in d.effects] == ['coulomb_friction/stribeck', 'quantization/encoder'], d.rounds
@@ -385,14 +372,11 @@ def test_a_coarser_encoder_beside_a_backlash_of_another_form_is_judged_on_the_en
     (a form the library's dead band only approximates) and a 15-bit truncating encoder. The backlash's
     leftover in the analog channels is most of what remains, so the encoder's count explains 0.4 % of
     it, and 67 % of what remains in the encoder, the one signal it moves: it is judged there."""
-    import os
     import gmrt_truth
-    from gmrt_truth.cases import draw_bench
     from gmrt_doctor.bagio import read_recording
     from gmrt_doctor.diagnose import SIGNAL_SHARE, diagnose
-    c = draw_bench(110, 2)[108]
+    c, _ = _truth_bag(tmp_path, 2, 108)
     assert [e['form'] for e in c.effects] == ['encoder_truncating', 'bull_gear_contact']
-    gmrt_truth.simulate_case(c, os.path.join(os.environ['GMRT_ROOT'], 'config', 'azimuth.yaml'), str(tmp_path / 'bag'))
     d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('backlash', 'quantization'),
                  jobs=2, max_effects=2)
     assert [e.hypothesis.key for e in d.effects] == ['backlash/mesh', 'quantization/encoder'], d.rounds
