@@ -74,6 +74,7 @@
       backlash:
         enabled: false   # section 2.1: counter-torquing assumed to remove it
         width: 0.0       # rad at the bull gear
+        at: mesh         # mesh (pinion / bull gear) or gearbox (motor to pinion)
       current_loop_bandwidth:
         enabled: false   # off: the calibrated 333 Hz loop (T2.5 simulated)
         bandwidth_hz: 10.0  # Hz, T2.5 measured (amplifier manual, Fig 2.21), used when enabled

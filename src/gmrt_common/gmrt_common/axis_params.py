@@ -129,8 +129,11 @@ class CoulombFriction:
 
 @dataclasses.dataclass(frozen=True)
 class Backlash:
-    enabled: bool = param('', doc='dead band in the pinion / bull-gear mesh')
-    width: float = param('rad', 0.0, 0.1, 'total dead band, measured at the bull gear')
+    enabled: bool = param('', doc='a dead band in the drive chain')
+    width: float = param('rad', 0.0, 0.1, 'total dead band, referred to the bull gear (a gearbox dead band of '
+                                          'w at the pinion shaft is w / N_s here)')
+    at: str = param('', doc='where it sits: mesh (pinion / bull gear, stiffness K_gp) or gearbox (motor to '
+                            'pinion, stiffness K_mg)', choices=('mesh', 'gearbox'))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -303,27 +303,37 @@ class Stribeck(_Friction):
 
 # ================================================================ backlash
 class Backlash(Candidate):
-    def __init__(self):
-        super().__init__('backlash', 'mesh', 'pinion / bull-gear mesh',
-                         'dead band in the mesh (width at the bull gear)',
-                         'mesh-torque reversals (velocity reversals of the load, steps down and up)',
+    """A dead band in the drive chain at `at`: the pinion / bull-gear mesh (across K_gp) or the gearbox
+    (between the motor and the pinion, across K_mg). Its width is referred to the bull gear in both; a
+    gearbox dead band leaves the pinion's inertia J_g on the load side and K_mg's twist in the gap."""
+
+    WHERE = {'mesh': ('pinion / bull-gear mesh', 'dead band in the mesh (width at the bull gear)'),
+             'gearbox': ('gearbox (motor to pinion)', 'dead band in the gearbox (width referred to the bull gear)')}
+
+    def __init__(self, at: str = 'mesh'):
+        self.at = at
+        super().__init__('backlash', at, *self.WHERE[at],
+                         'drive-torque reversals (velocity reversals of the load, steps down and up)',
                          (Param('width', 2.0 * ARCSEC, 1000.0 * ARCSEC, 'log', 'rad'),), method='zoom')
 
     def applicable(self, p, rec):
         if p.sim.load != 'antenna':
             return 'the model has no antenna (sim.load = motor_only): there is no mesh'
+        if self.at != 'mesh' and p.sim.motors == 'pair':
+            return "the model's pair of motors (sim.motors = pair) has its dead bands in the two meshes only"
         return None
 
     def nominal(self, p):
         b = p.effects.backlash
-        return {'width': b.width if b.enabled and b.width > 2.0 * ARCSEC else 0.0}
+        return {'width': b.width if b.enabled and b.at == self.at and b.width > 2.0 * ARCSEC else 0.0}
 
     def grid(self, p):
         return [{'width': 10.0 * 2.0 ** (i / 2.0) * ARCSEC} for i in range(12)]   # 10-450 arcsec
 
     def apply(self, p, v):
         w = float(v['width'])
-        return replace(p, {'effects.backlash.enabled': w > 0.0, 'effects.backlash.width': w})
+        return replace(p, {'effects.backlash.enabled': w > 0.0, 'effects.backlash.width': w,
+                           'effects.backlash.at': self.at})
 
     def report(self, p, v):
         return {'width': float(v['width']), 'width_arcsec': float(v['width']) / ARCSEC}
@@ -335,7 +345,8 @@ class Backlash(Candidate):
         return ['width']
 
     def changes(self, pc, pf, v):
-        return {'effects.backlash.enabled': True, 'effects.backlash.width': float(v['width'])}
+        return {'effects.backlash.enabled': True, 'effects.backlash.width': float(v['width']),
+                'effects.backlash.at': self.at}
 
     def magnitude(self, p, v):
         return float(v['width'])
@@ -1390,7 +1401,7 @@ class CurrentSenseLoop(_SensorScale):
 # ================================================================ the library
 def library() -> list[Candidate]:
     """Every form of every family, in a fixed order."""
-    return [CoulombStiction(), CoulombViscous(), Stribeck(), Backlash(),
+    return [CoulombStiction(), CoulombViscous(), Stribeck(), Backlash('mesh'), Backlash('gearbox'),
             CurrentLoopGain(), PiResistor(), Inductance(), AmplifierLag(),
             CommandClamp(), InnerLimit(), Foldback(), SoftLimit(), ArmatureLimit(), AmplifierVoltage(), Quantization(),
             DemandDelay(), TachoDelay(), CommandDelay(),

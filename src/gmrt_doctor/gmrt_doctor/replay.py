@@ -78,7 +78,8 @@ def _model_key(p: AxisParams):
     bd = p.effects.brush_drop
     groups.append((p.effects.current_saturation.armature_gain if armature else None,
                    p.effects.torque_saturation.slope if kt else None,
-                   bd.V_b / bd.I_knee if brush else None))
+                   bd.V_b / bd.I_knee if brush else None,
+                   p.effects.backlash.at))        # which stiffness the gap mode removes
     return tuple(groups) + shape
 
 
@@ -200,7 +201,7 @@ class _Family:
 
 def _structure(p: AxisParams):
     """Models of one structure share a family (same states, inputs and modes)."""
-    return _model_key(p)[-5:] + (p.current_loop.amp_lag > 0.0, p.sim)
+    return _model_key(p)[-5:] + (p.current_loop.amp_lag > 0.0, p.sim, p.effects.backlash.at)
 
 
 class SimCache:

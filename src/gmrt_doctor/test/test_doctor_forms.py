@@ -388,3 +388,21 @@ def test_a_coarser_encoder_beside_a_backlash_of_another_form_is_judged_on_the_en
     assert d.rounds[1]['judged_on'] == 'encoder'
     assert d.as_json()['effects'][1]['judged_on'] == 'encoder'
     assert 'of what remained in encoder' in d.effects[1].explains
+
+
+def test_a_gearbox_backlash_is_tried_in_the_gearbox(tmp_path, azimuth):
+    """Independent truth (bench plan case 99, seed 2): a position-loop computation delay of 88 ms and a
+    137 arcsec dead band in the gearbox (1722 arcsec at the pinion shaft, with contact damping). Against the
+    nominal model the library's gearbox form (the gap across K_mg, the pinion on the dish's side) fits better
+    than a dead band in the mesh; beside the delay the two forms come within 4 % of held-out gain of each
+    other (either is the family; neither recovers the width there: the delay fit sits at its 100 ms bound)."""
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c, _ = _truth_bag(tmp_path, 2, 99)
+    assert [(e['family'], e['form']) for e in c.effects] == [('delay', 'computation'), ('backlash', 'gearbox')]
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('backlash', 'delay/demand'), jobs=2,
+                 max_effects=2)
+    assert {e.hypothesis.effect for e in d.effects} == {'delay', 'backlash'}, d.rounds
+    first = {s['key']: s for s in d.rounds[0]['scores']}
+    assert first['backlash/gearbox']['claimable'] and first['backlash/mesh']['claimable']
+    assert first['backlash/gearbox']['heldout_gain'] > first['backlash/mesh']['heldout_gain'] + 0.03

@@ -9,8 +9,12 @@ States (eq 2.16 without I_a), SI units::
 
 Inputs (N m): ``tau_m`` motor electromagnetic torque, ``tau_f`` friction
 torque at the motor (sign included), ``tau_w`` wind torque on the controlled
-inertia, ``tau_bl`` backlash offset added to the pinion/bull-gear mesh torque.
-Output ``delta_mesh`` (rad) is the mesh twist theta_g/N_s - theta_c.
+inertia, ``tau_bl`` backlash offset added to the torque across the dead band.
+Output ``delta_mesh`` (rad, referred to the bull gear) is the twist across the
+dead band: the pinion/bull-gear mesh twist theta_g/N_s - theta_c (backlash
+``at: mesh``, the default) or the gearbox's twist (theta_m/N - theta_g)/N_s
+(``at: gearbox``, a dead band between the motor and the pinion); ``tau_bl`` is
+referred to the bull gear the same way.
 """
 from __future__ import annotations
 
@@ -19,20 +23,38 @@ import control as ct
 
 from gmrt_common.axis_params import MechanicsParams, MotorParams
 
-__all__ = ['STATES', 'INPUTS', 'mechanics_matrices', 'mechanics_block', 'motor_only_block']
+__all__ = ['STATES', 'INPUTS', 'BACKLASH_AT', 'backlash_stiffness', 'mechanics_matrices', 'mechanics_block',
+           'motor_only_block']
 
 STATES = ('theta_m', 'omega_m', 'theta_g', 'omega_g', 'theta_c', 'omega_c', 'theta_uc', 'omega_uc')
 INPUTS = ('tau_m', 'tau_f', 'tau_w', 'tau_bl')
+#: where a backlash dead band can sit: the pinion / bull-gear mesh, or the gearbox (motor to pinion)
+BACKLASH_AT = ('mesh', 'gearbox')
 
 
-def mechanics_matrices(mech: MechanicsParams, motor: MotorParams, mesh_engaged: bool = True
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of eq 3.11 with inputs `INPUTS`; `mesh_engaged=False` removes K_gp (backlash gap)."""
+def backlash_stiffness(mech: MechanicsParams, at: str = 'mesh') -> float:
+    """Stiffness across the dead band at `at`, referred to the bull gear (N m/rad): K_gp at the mesh,
+    K_mg N_s^2 in the gearbox (K_mg is the gearbox's stiffness at the pinion shaft)."""
+    if at not in BACKLASH_AT:
+        raise ValueError(f'backlash at {at!r}: must be one of {", ".join(BACKLASH_AT)}')
+    return mech.K_gp if at == 'mesh' else mech.K_mg * mech.N_s**2
+
+
+def mechanics_matrices(mech: MechanicsParams, motor: MotorParams, engaged: bool = True,
+                       backlash_at: str = 'mesh') -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of eq 3.11 with inputs `INPUTS`; `engaged=False` removes the stiffness across the dead
+    band at `backlash_at` (K_gp at the mesh, K_mg in the gearbox: the backlash gap)."""
+    backlash_stiffness(mech, backlash_at)
     jm, bm = motor.J_m, motor.B_m
     jg, jc, juc = mech.J_g, mech.J_c, mech.J_uc
     bg, bc, buc = mech.B_g, mech.B_c, mech.B_uc
     kmg, kad, n, ns = mech.K_mg, mech.K_ad, mech.N, mech.N_s
-    kgp = mech.K_gp if mesh_engaged else 0.0
+    kgp = mech.K_gp
+    if not engaged:
+        if backlash_at == 'mesh':
+            kgp = 0.0
+        else:
+            kmg = 0.0
     A = np.zeros((8, 8))
     A[0, 1] = 1.0
     A[1, 0] = -kmg / (jm * n**2)
@@ -58,18 +80,27 @@ def mechanics_matrices(mech: MechanicsParams, motor: MotorParams, mesh_engaged: 
     B[1, 0] = 1.0 / jm          # tau_m
     B[1, 1] = 1.0 / jm          # tau_f
     B[5, 2] = 1.0 / jc          # tau_w on the controlled inertia
-    B[3, 3] = -1.0 / (jg * ns)  # tau_bl: mesh torque reacts on the pinion through N_s ...
-    B[5, 3] = 1.0 / jc          # ... and drives the controlled inertia
+    if backlash_at == 'mesh':
+        B[3, 3] = -1.0 / (jg * ns)  # tau_bl: mesh torque reacts on the pinion through N_s ...
+        B[5, 3] = 1.0 / jc          # ... and drives the controlled inertia
+    else:
+        B[1, 3] = -1.0 / (jm * n * ns)  # tau_bl (at the bull gear): the gearbox torque reacts on the motor ...
+        B[3, 3] = 1.0 / (jg * ns)       # ... and drives the pinion
     return A, B
 
 
-def mechanics_block(mech: MechanicsParams, motor: MotorParams, mesh_engaged: bool = True,
-                    name: str = 'mechanics') -> ct.StateSpace:
-    """The mechanics as a named python-control block; outputs are the states and delta_mesh."""
-    A, B = mechanics_matrices(mech, motor, mesh_engaged)
+def mechanics_block(mech: MechanicsParams, motor: MotorParams, engaged: bool = True,
+                    name: str = 'mechanics', backlash_at: str = 'mesh') -> ct.StateSpace:
+    """The mechanics as a named python-control block; outputs are the states and delta_mesh (the twist
+    across the dead band at `backlash_at`, referred to the bull gear)."""
+    A, B = mechanics_matrices(mech, motor, engaged, backlash_at)
     C = np.vstack([np.eye(8), np.zeros((1, 8))])
-    C[8, 2] = 1.0 / mech.N_s
-    C[8, 4] = -1.0
+    if backlash_at == 'mesh':
+        C[8, 2] = 1.0 / mech.N_s
+        C[8, 4] = -1.0
+    else:
+        C[8, 0] = 1.0 / (mech.N * mech.N_s)
+        C[8, 2] = -1.0 / mech.N_s
     D = np.zeros((9, 4))
     return ct.ss(A, B, C, D, states=list(STATES), inputs=list(INPUTS),
                  outputs=list(STATES) + ['delta_mesh'], name=name)

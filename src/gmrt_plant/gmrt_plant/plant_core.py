@@ -34,7 +34,7 @@ import numpy as np
 from gmrt_common.axis_params import AxisParams
 from gmrt_common.discrete import discretize
 from gmrt_common.kernel import Config, advance
-from gmrt_plant.mechanics import STATES, mechanics_block, motor_only_block
+from gmrt_plant.mechanics import STATES, backlash_stiffness, mechanics_block, motor_only_block
 from gmrt_common.quantizers import encoder_lsb
 from gmrt_plant.interlocks import (INTERLOCK_CURRENT_LIMIT, INTERLOCK_FINAL_LIMIT_HIGH,
                                    INTERLOCK_FINAL_LIMIT_LOW, INTERLOCK_INPUT_FAULT, INTERLOCK_OVERSPEED)
@@ -57,7 +57,7 @@ def plant_system(p: AxisParams, gap: bool = False) -> ct.StateSpace:
         raise NotImplementedError("the node graph runs sim.motors: equivalent; the 'pair' topology is "
                                   "available in the batch simulator only")
     if p.sim.load == 'antenna':
-        mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap)
+        mech = mechanics_block(p.mechanics, p.motor, engaged=not gap, backlash_at=p.effects.backlash.at)
     else:
         mo = motor_only_block(p.motor)
         mech = ct.ss(mo.A, mo.B, np.vstack([mo.C, np.zeros((1, 2))]), np.zeros((3, 4)),
@@ -124,7 +124,8 @@ class PlantCore:
             cfg.friction(e.coulomb_friction.T_c, e.coulomb_friction.T_s, self.i_omega, INPUTS.index('tau_f'),
                          e.coulomb_friction.w_s)
         if gap_modes:
-            cfg.backlash(e.backlash.width, p.mechanics.K_gp, self.o_delta, INPUTS.index('tau_bl'))
+            cfg.backlash(e.backlash.width, backlash_stiffness(p.mechanics, e.backlash.at), self.o_delta,
+                         INPUTS.index('tau_bl'))
         self.cfg = cfg
         self.speed_idx = [i for i, s in enumerate(self.states) if s.startswith('omega')]
         q = p.effects.quantization

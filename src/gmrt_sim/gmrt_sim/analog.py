@@ -131,6 +131,9 @@ def topology(p: AxisParams) -> Topology:
     if p.sim.motors == 'pair':
         if p.sim.load != 'antenna':
             raise ValueError("sim.motors: 'pair' needs sim.load: antenna (the two motors share the bull gear)")
+        if p.effects.backlash.enabled and p.effects.backlash.at != 'mesh':
+            raise ValueError("sim.motors: 'pair' models the backlash in the two meshes only "
+                             "(effects.backlash.at: mesh)")
         if any(structure(p)):
             raise ValueError("sim.motors: 'pair' models the current limit on the current command and the delay on "
                              "the demand only (effects.current_saturation.at: command, effects.delay.at: demand), "
@@ -171,7 +174,7 @@ def _relabel(sys: ct.StateSpace, inputs=None, outputs=None, name=None) -> ct.Sta
 def _equivalent(p, clamped, saturated, gap, open_tacho):
     inner, arm, kt, dl, br = structure(p)
     if p.sim.load == 'antenna':
-        mech = mechanics_block(p.mechanics, p.motor, mesh_engaged=not gap[0])
+        mech = mechanics_block(p.mechanics, p.motor, engaged=not gap[0], backlash_at=p.effects.backlash.at)
         theta = 'theta_c'
     else:
         mech = motor_only_block(p.motor)

@@ -22,6 +22,7 @@ from gmrt_common.axis_params import AxisParams
 from gmrt_position_loop.commands import Hold, Zero
 from gmrt_common.quantizers import encoder
 from gmrt_sim.analog import AnalogModel
+from gmrt_plant.mechanics import backlash_stiffness
 from gmrt_velocity_loop.bandwidth import effective
 from gmrt_velocity_loop.current_loop import dc_gain, v5_limit, v_cmd_limit, v_ref_limit
 from gmrt_common.kernel import Config, advance
@@ -129,7 +130,8 @@ class Simulator:
             cfg.saturation(v5_limit(p.current_loop), m.state_index(state), m.output_index(out))
         if e.backlash.enabled and e.backlash.width > 0 and p.sim.load == 'antenna':
             for out, inp in top.backlash:
-                cfg.backlash(e.backlash.width, p.mechanics.K_gp * share, m.output_index(out),
+                cfg.backlash(e.backlash.width, backlash_stiffness(p.mechanics, e.backlash.at) * share,
+                             m.output_index(out),
                              m.input_index(inp))
         if top.feedback is not None:
             steps = max(int(round(e.delay.seconds / self.h)), 1)

@@ -334,3 +334,38 @@ def test_stribeck_friction_falls_with_speed(azimuth):
     i = np.searchsorted(r_c.t, 3.5)                 # 700 rpm, steady: Stribeck term gone
     assert abs(r_s.signal('I_a')[i] - r_c.signal('I_a')[i]) < 0.05
     assert not np.allclose(r_s.signal('I_a'), r_c.signal('I_a'), atol=0.2)
+
+
+def test_a_gearbox_dead_band_removes_K_mg_and_shows_as_lost_motion_at_the_motor(azimuth):
+    """effects.backlash.at: gearbox: the gap mode decouples the motor from the pinion (K_mg removed, not K_gp),
+    the kernel's offset torque is referred to the bull gear with K_mg N_s^2, and a velocity reversal costs
+    the motor the dead band's width in lost motion (width x N x N_s at the motor shaft)."""
+    from gmrt_position_loop.commands import Sine
+    from gmrt_plant.mechanics import backlash_stiffness, mechanics_block
+    mech, mot = azimuth.mechanics, azimuth.motor
+    for at in ('mesh', 'gearbox'):
+        on = mechanics_block(mech, mot, True, backlash_at=at)
+        gap = mechanics_block(mech, mot, False, backlash_at=at)
+        # what the gap removes is exactly the offset input's torque path times the twist across the band
+        np.testing.assert_allclose(on.A - gap.A, backlash_stiffness(mech, at) * np.outer(on.B[:, 3], on.C[8]),
+                                   rtol=1e-12, atol=1e-12 * np.abs(on.A).max())
+    assert np.array_equal(mechanics_block(mech, mot, True).A, mechanics_block(mech, mot, True, backlash_at='gearbox').A)
+    w = 300.0 / ARCSEC                                                 # 300 arcsec at the bull gear
+    sc = Scenario(duration=6.0, test_input=Sine(1.0, 0.25), controller='none', record_every=0.001)
+    runs = {at: Simulator(replace(azimuth, {'effects.backlash.enabled': True, 'effects.backlash.width': w,
+                                            'effects.backlash.at': at})).run(sc) for at in ('mesh', 'gearbox')}
+    a = Simulator(azimuth).run(sc)
+    n = mech.N * mech.N_s
+    for at, b in runs.items():
+        assert np.abs(b.signal('delta_mesh')).max() <= 0.5 * w * 1.3     # the twist: the band, plus the contact's own
+        assert (np.abs(b.signal('delta_mesh')) < 0.45 * w).any()                 # and crosses it at reversals
+        # lost motion: the motor (referred to the dish) against the dish, over a reversal, about the width
+        slip = b.signal('theta_m') / n - b.signal('theta_c')
+        slip0 = a.signal('theta_m') / n - a.signal('theta_c')
+        assert np.ptp(slip) - np.ptp(slip0) == pytest.approx(w, rel=0.2), at
+    # the two places differ: the pinion's inertia is on the motor's side of a mesh gap, the dish's of a gearbox gap
+    assert np.abs(runs['mesh'].signal('omega_m') - runs['gearbox'].signal('omega_m')).max() > 1e-3
+    with pytest.raises(ValueError, match='meshes only'):
+        from gmrt_sim.analog import topology
+        topology(replace(azimuth, {'sim.motors': 'pair', 'effects.backlash.enabled': True,
+                                   'effects.backlash.width': w, 'effects.backlash.at': 'gearbox'}))
