@@ -54,6 +54,11 @@ NEXT_SHARE = 0.1
 #: signal alone must explain, when it explains less than NEXT_SHARE of all that remains (a large
 #: mismatch of another form left in the other channels hides it there)
 SIGNAL_SHARE = 0.3
+#: forward selection goes on while a signal's mean squared residual (in noise variances) stands above
+#: this level (plus 5 sqrt(2/n)): below a mismatch's 1.5, so that a second effect left at 1.2-1.5 times
+#: the noise variance behind a first one is still looked for (seed 2 case 6: J_c +30 % behind an 88 ms
+#: delay, V_cmd at 1.50); the analog channels of the independent bench's null recordings sit at <= 1.11
+CONTINUE_LEVEL = 1.2
 #: least fall of the nominal model's training cost (noise units: twice a log-likelihood) that reads
 #: the recorded wind samples as samples of a continuous torque rather than held ones
 WIND_MARGIN = 10.0
@@ -263,8 +268,10 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
     order += sorted((fam for fam in lowered if fam not in order), key=lambda fam: -lowered[fam])
     while found and len(found) < max_effects:
         left, _ = locate(rec, current.pred, sigma, obj)
-        if not left.get('mismatched_signals'):
-            rounds[-1]['stopped'] = 'every signal is at its noise floor with the effects found so far'
+        still = _above(left, CONTINUE_LEVEL)
+        if not still:
+            rounds[-1]['stopped'] = (f'every signal is within {CONTINUE_LEVEL:g} times its noise variance with '
+                                     f'the effects found so far')
             break
         have = {c.family for c, _, _ in found}
         nxt = [f for f in dict.fromkeys(order) if f not in have][:NEXT_FAMILIES]
@@ -272,7 +279,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         # whatever its place in the first (there, beside a large first effect, it lowered nothing: bench
         # seed 1 case 43, a -26 mV tacho channel offset under a 151 arcsec backlash)
         # a family that acts on a signal still above its floor alone is tried too (the encoder's count)
-        nxt += [f for n in left['mismatched_signals'] for f in _SIGNAL_FAMILIES.get(n, ()) if f not in have]
+        nxt += [f for n in still for f in _SIGNAL_FAMILIES.get(n, ()) if f not in have]
         stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
                          [False] * len(found) + [True], rec)
                    for c2 in cands if c2.family not in have and (c2.family in nxt or c2.measurement_only)]
@@ -291,7 +298,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         more = ck.share * excess0 / remaining if ck is not None else 0.0
         rounds[-1]['share_of_remaining'] = more
         if ck is None or more < NEXT_SHARE:
-            alone = _one_signal_pick(hk, left.get('mismatched_signals') or [], have)
+            alone = _one_signal_pick(hk, still, have)
             if alone is not None:
                 ev = alone.one_signal
                 ev['picked'] = True
@@ -338,6 +345,12 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
                      nominal=nominal, sigma=sigma, objective=obj, plot=plot, notes=notes + list(rp.notes),
                      seconds=time.monotonic() - t0, n_sims=cache.runs + _REMOTE_SIMS.pop('n', 0),
                      effects=effects, final=final, remainder=remainder, nuisance=nuisance, rounds=rounds)
+
+
+def _above(located: dict, level: float) -> list[str]:
+    """The signals whose mean squared residual stands above `level` noise variances (plus 5 sqrt(2/n))."""
+    return [n for n, s in located['signals'].items()
+            if s['excess'] ** 2 > level + 5.0 * math.sqrt(2.0 / max(s.get('samples', 1), 1))]
 
 
 def _one_signal_pick(hyps: list[Hypothesis], mismatched: list[str], have: set) -> Hypothesis | None:

@@ -207,7 +207,7 @@ def locate(rec: Recording, nominal: Prediction, sigma: dict[str, float], obj: Ob
         std = float(np.std(y[name])) or 1.0
         sig[name] = {'unit': UNITS.get(name, ''), 'noise_floor': sigma[name],
                      'rms_residual': float(np.sqrt(np.mean(resid ** 2))),
-                     'excess': excess, 'nrmse': float(np.sqrt(np.mean(resid ** 2)) / std),
+                     'excess': excess, 'nrmse': float(np.sqrt(np.mean(resid ** 2)) / std), 'samples': int(r2.size),
                      'mismatch': bool(np.mean(r2) > 1.5 + 5.0 * math.sqrt(2.0 / r2.size))}
         t = rec.times(name)[live]
         windows += _windows(t, r2, name, 10 if name in ('encoder', 'demand') else 5)

@@ -406,3 +406,20 @@ def test_a_gearbox_backlash_is_tried_in_the_gearbox(tmp_path, azimuth):
     first = {s['key']: s for s in d.rounds[0]['scores']}
     assert first['backlash/gearbox']['claimable'] and first['backlash/mesh']['claimable']
     assert first['backlash/gearbox']['heldout_gain'] > first['backlash/mesh']['heldout_gain'] + 0.03
+
+
+def test_a_second_effect_left_under_a_mismatch_but_above_the_noise_is_looked_for(tmp_path, azimuth):
+    """Independent truth (bench plan case 6, seed 2): a 62 ms position-loop computation delay and J_c +30 %.
+    With the delay in the model, V_cmd's mean squared residual is 1.50 noise variances: under a mismatch
+    (1.5 + 5 sqrt(2/n)), and forward selection used to stop there. It goes on above CONTINUE_LEVEL (1.2), and
+    the inertia is found (J_c x1.19 against the truth's x1.30: the load form moves J_uc beside it)."""
+    from gmrt_doctor.bagio import read_recording
+    from gmrt_doctor.diagnose import diagnose
+    c, _ = _truth_bag(tmp_path, 2, 6)
+    assert [(e['family'], e['form']) for e in c.effects] == [('delay', 'computation'), ('inertia', 'J_c')]
+    d = diagnose(read_recording(tmp_path / 'bag'), azimuth, candidates=_lib('delay/demand', 'inertia/load'), jobs=2,
+                 max_effects=2)
+    assert [e.hypothesis.key for e in d.effects] == ['delay/demand', 'inertia/load'], d.rounds
+    assert d.effects[0].params['seconds'] == pytest.approx(c.effects[0]['params']['seconds'], abs=0.002)
+    assert d.effects[1].params['J_c'] == pytest.approx(c.effects[1]['params']['factor'] * azimuth.mechanics.J_c,
+                                                       rel=0.12)
