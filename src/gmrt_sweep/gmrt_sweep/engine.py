@@ -38,6 +38,8 @@ class Engine:
     kind: 'dask' (default: an embedded LocalCluster of `workers` processes, default one per
     core, or the running cluster at `scheduler`) or 'serial' (in this process).
     tasks_per_worker: how finely the work is cut (more: better balance, more scheduling).
+    start: how the embedded cluster's workers start: 'auto' (forked from this process when that
+    is safe, else spawned: :mod:`gmrt_sweep.forking`), 'fork' or 'spawn'.
     """
 
     kind: str = 'dask'
@@ -45,18 +47,24 @@ class Engine:
     scheduler: str | None = None
     connect_timeout: float = 10.0
     tasks_per_worker: int = 12
+    start: str = 'auto'
 
-    def open(self):
-        """The started executor, as a context manager: ``with engine.open() as ex: run_sweep(s, d, ex)``."""
-        return self.executor()
+    def open(self, *fns: str):
+        """The started executor, as a context manager: ``with engine.open(s.fn) as ex: run_sweep(s, d, ex)``.
 
-    def executor(self):
+        fns: the run functions ('module:function') of the sweeps it will run; their modules are
+        imported here before an embedded cluster forks its workers (else each worker imports
+        them at its first task).
+        """
+        return self.executor(*fns)
+
+    def executor(self, *fns: str):
         if self.kind == 'serial':
             if self.scheduler:
                 raise SweepError('--scheduler needs --engine dask (the serial engine runs in this process)')
             ex = SerialExecutor()
         elif self.kind == 'dask':
-            ex = DaskExecutor(self.workers, self.scheduler, self.connect_timeout)
+            ex = DaskExecutor(self.workers, self.scheduler, self.connect_timeout, self.start, fns)
         else:
             raise SweepError(f"engine must be 'dask' or 'serial', got {self.kind!r}")
         ex.tasks_per_worker = self.tasks_per_worker
@@ -71,7 +79,8 @@ class SweepResult:
     engine afterwards is `teardown_s`);
     run_s: seconds inside the run function, summed over the cases run now;
     overhead_fraction: 1 - run_s / (workers x wall_s), the share of the workers' time not
-    spent inside runs (start-up, imports, scheduling, transfers, the idle tail).
+    spent inside runs (start-up, imports, scheduling, transfers, the idle tail);
+    start_method: how an embedded cluster's workers started ('fork' or 'spawn'), '' otherwise.
     """
 
     table: pa.Table
@@ -84,6 +93,7 @@ class SweepResult:
     address: str
     startup_s: float = 0.0
     teardown_s: float = 0.0
+    start_method: str = ''
 
     @property
     def overhead_fraction(self) -> float:
@@ -112,7 +122,7 @@ def run_sweep(sweep: Sweep, folder: str | os.PathLike, engine=Engine(), progress
     run_s, ran = 0.0, 0
     label = label or sweep.name
     owned = isinstance(engine, Engine)
-    ex = engine.executor() if owned else engine
+    ex = engine.executor(sweep.fn) if owned else engine
     if not todo:
         return SweepResult(store.finalize(), 0, resumed, 0, time.perf_counter() - t0, 0.0, ex.kind, '')
     workers = 1
@@ -153,7 +163,7 @@ def run_sweep(sweep: Sweep, folder: str | os.PathLike, engine=Engine(), progress
     teardown = time.perf_counter() - t_done
     table = store.finalize()
     return SweepResult(table, ran, resumed, workers, t_done - t0, run_s, ex.kind, getattr(ex, 'address', ''),
-                       getattr(ex, 'startup_s', 0.0), teardown)
+                       getattr(ex, 'startup_s', 0.0), teardown, getattr(ex, 'start_method', ''))
 
 
 def _note(done: int, total: int, ex) -> str:

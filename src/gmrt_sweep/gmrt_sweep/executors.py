@@ -3,7 +3,9 @@
 Both give an iterator of finished tasks in the order they finish. The Dask executor
 starts an embedded LocalCluster (one single-threaded worker process per core) unless
 it is given the address of a running scheduler (``tcp://host:8786``), whose workers must
-have the project installed (the run function is imported there by name).
+have the project installed (the run function is imported there by name). The embedded
+cluster's workers are forked from this process, after it has imported the run functions'
+modules, when that is safe, and spawned otherwise (see :mod:`gmrt_sweep.forking`).
 """
 from __future__ import annotations
 
@@ -57,7 +59,10 @@ class DaskExecutor:
 
     kind = 'dask'
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, connect_timeout: float = 10.0):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, connect_timeout: float = 10.0,
+                 start: str = 'auto', run_fns: Iterable[str] = ()):
+        from gmrt_sweep.forking import requested_start
+        start = requested_start(start)
         if workers is not None and workers < 1:
             raise SweepError(f'--workers must be >= 1, got {workers}')
         if scheduler is not None and workers is not None:
@@ -66,6 +71,11 @@ class DaskExecutor:
         self.n_requested = workers
         self.scheduler = scheduler
         self.connect_timeout = connect_timeout
+        self.start = start
+        self.run_fns = tuple(run_fns)
+        #: how the embedded cluster's workers started ('fork', 'spawn'; '' on a --scheduler cluster), and why
+        self.start_method = ''
+        self.start_reason = ''
         self.cluster = None
         self.client = None
         self.workers = 0
@@ -84,10 +94,7 @@ class DaskExecutor:
             raise SweepError(f'the Dask engine needs dask[distributed] ({exc}); use --engine serial') from None
         try:
             if self.scheduler is None:
-                n = self.n_requested or cpu_count()
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            scheduler_kwargs={'dashboard': False}, dashboard_address=None,
-                                            silence_logs=logging.CRITICAL)
+                self.cluster = self._local_cluster(LocalCluster, self.n_requested or cpu_count())
                 self.client = Client(self.cluster, set_as_default=False)
             else:
                 from gmrt_sweep.cli import check_address
@@ -116,6 +123,23 @@ class DaskExecutor:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _local_cluster(self, LocalCluster, n: int):     # noqa: N803
+        """The embedded cluster, its workers forked when that is safe (:mod:`gmrt_sweep.forking`)."""
+        import dask
+        from gmrt_sweep import forking
+        method, why = forking.choose_start(self.start)
+        if method == 'fork':
+            forking.import_run_modules(self.run_fns)         # what each worker would import at its first task
+            method, why = forking.choose_start(self.start)   # unless that import made a fork unsafe
+        self.start_method, self.start_reason = method, why
+        # the method only while the workers start (a worker the nanny restarts later is spawned); a forked
+        # worker gets one BLAS thread and default signal handlers at the fork, as a spawned one has them
+        with dask.config.set({'distributed.worker.multiprocessing-method': method}), \
+                (forking.workers_forked() if method == 'fork' else contextlib.nullcontext()):
+            return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                scheduler_kwargs={'dashboard': False}, dashboard_address=None,
+                                silence_logs=logging.CRITICAL)
 
     def close(self) -> None:
         with _quiet('distributed'):

@@ -1,5 +1,9 @@
 """The sweep engine: seeds, determinism whatever the worker count, Parquet schema, resume,
-errors. Tiny sweeps (the demo run function); one test starts LocalClusters of 1 and 2 workers."""
+errors, how the embedded cluster's workers start. Tiny sweeps (the demo run function); two tests
+start LocalClusters (1 spawned and 2 forked workers; 1 forked worker)."""
+import sys
+import types
+
 import numpy as np
 import pyarrow as pa
 import pytest
@@ -56,9 +60,13 @@ def test_same_numbers_with_1_and_2_workers_and_serially(tmp_path):
     """The wind study's own run function: three controllers in two gusts, 40 s each."""
     from gmrt_study.bench import bench_cases
     sw = Sweep('det', 'gmrt_study.runs:run_case', bench_cases(6, 40.0), seed=3)
-    tables = [result_columns(run_sweep(sw, tmp_path / name, eng, progress=False).table)
-              for name, eng in (('serial', Engine('serial')), ('one', Engine('dask', workers=1)),
-                                ('two', Engine('dask', workers=2)))]
+    from gmrt_sweep.forking import choose_start
+    res = [run_sweep(sw, tmp_path / name, eng, progress=False)
+           for name, eng in (('serial', Engine('serial')), ('one', Engine('dask', workers=1, start='spawn')),
+                             ('two', Engine('dask', workers=2)))]
+    # spawned workers, and forked ones where a fork is safe (not with rclpy loaded by another test)
+    assert [r.start_method for r in res] == ['', 'spawn', choose_start('auto')[0]]
+    tables = [result_columns(r.table) for r in res]
     assert tables[0].equals(tables[1]) and tables[0].equals(tables[2])
     assert len(set(tables[0].column('rms_arcsec').to_pylist())) == 6     # six different runs
 
@@ -124,3 +132,63 @@ def test_tasks_keep_groups_together_and_go_largest_first():
         assert len({sw.cases[it.index].group for it in t}) == 1
     sizes = [len(t) for t in tasks]
     assert sizes == sorted(sizes, reverse=True) and sum(sizes) == 12
+
+
+def _inside_worker():
+    import signal
+    from gmrt_sweep.forking import blas_threads
+
+    def kind(h):
+        return getattr(getattr(h, 'func', h), '__name__', str(h))
+    return (set(blas_threads().values()), kind(signal.getsignal(signal.SIGINT)),
+            signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, 'gmrt_sweep.demo' in sys.modules)
+
+
+def test_forked_workers_start_as_spawned_ones_would():
+    """One BLAS thread, a spawned worker's signal handlers (not this process's SIGTERM handler), and the
+    run function's module imported before the fork."""
+    import signal
+    from gmrt_sweep.forking import choose_start
+    if choose_start('fork')[0] != 'fork':
+        pytest.skip('no fork here (not Linux)')
+    if 'rclpy' in sys.modules:
+        pytest.skip('rclpy is loaded in this test process: a fork would copy its threads')
+
+    def term(signum, frame):        # what gmrt doctor --fleet does
+        raise KeyboardInterrupt
+    seen = {}
+    old = signal.signal(signal.SIGTERM, term)
+    try:
+        for start in ('spawn', 'fork'):
+            sys.modules.pop('gmrt_sweep.demo', None)
+            with Engine('dask', workers=1, start=start).open(FN) as ex:
+                assert ex.start_method == start
+                (seen[start],) = ex.client.run(_inside_worker).values()
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert signal.getsignal(signal.SIGTERM) is old
+    threads, sigint, sigterm_default, imported = seen['fork']
+    assert threads == {1} and sigterm_default and imported
+    assert seen['spawn'][:3] == seen['fork'][:3]      # the same BLAS threads and signal handling
+    assert not seen['spawn'][3]                       # a spawned worker imports the run function at its first task
+
+
+def test_a_fork_is_not_used_where_it_is_unsafe(monkeypatch):
+    from gmrt_sweep.executors import DaskExecutor
+    from gmrt_sweep.forking import choose_start
+    import dask
+    assert choose_start('spawn') == ('spawn', 'asked for')
+    monkeypatch.setitem(sys.modules, 'rclpy', types.ModuleType('rclpy'))
+    method, why = choose_start('auto')
+    assert method == 'spawn' and 'rclpy' in why
+    monkeypatch.delitem(sys.modules, 'rclpy')
+    monkeypatch.setattr(sys, 'platform', 'darwin')
+    assert choose_start('auto')[0] == 'spawn' and choose_start('fork')[0] == 'spawn'
+    monkeypatch.undo()
+    with dask.config.set({'distributed.worker.multiprocessing-method': 'forkserver'}):
+        assert choose_start('auto')[0] == 'forkserver'      # what the user configured stays
+    monkeypatch.setenv('GMRT_SWEEP_START', 'spawn')
+    assert DaskExecutor(workers=1).start == 'spawn'
+    monkeypatch.setenv('GMRT_SWEEP_START', 'thread')
+    with pytest.raises(SweepError, match="GMRT_SWEEP_START or Engine.start"):
+        DaskExecutor(workers=1)
