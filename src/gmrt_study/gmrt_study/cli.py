@@ -205,7 +205,7 @@ def run_study(st, out: Path, engine, progress: bool = True) -> dict:
     t0 = time.perf_counter()
     load0 = _load()
     res = {}
-    with engine.open() as ex:
+    with engine.open(*dict.fromkeys(s.fn for s in sw.values())) as ex:    # imported before workers fork
         t_up = time.perf_counter() - t0
         out.mkdir(parents=True, exist_ok=True)       # only once the engine is up: a refused start leaves nothing
         # the frequency view's few long runs go alongside the others (a thread sharing the client)
@@ -222,11 +222,12 @@ def run_study(st, out: Path, engine, progress: bool = True) -> dict:
             raise
         if side is not None:
             res['frequency'] = side.join()
-        workers, address = ex.workers, getattr(ex, 'address', '')
+        workers, address, started = ex.workers, getattr(ex, 'address', ''), getattr(ex, 'start_method', '')
     wall = time.perf_counter() - t0
     summary = summarize(st, res['runs'].table, res['margins'].table, res['frequency'].table)
     summary['settings'] = _settings_dict(st)
     summary['timing'] = {'wall_s': wall, 'engine_start_s': t_up, 'engine': engine.kind, 'workers': workers,
+                         'workers_started': started,
                          'scheduler': address, 'runs': n_runs(st), 'simulated_s': simulated_seconds(st),
                          'runs_ran_now': res['runs'].ran, 'runs_resumed': res['runs'].resumed,
                          'run_s_inside': sum(r.run_s for r in res.values()),
