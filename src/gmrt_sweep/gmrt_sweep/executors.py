@@ -137,9 +137,10 @@ class DaskExecutor:
         # worker gets one BLAS thread and default signal handlers at the fork, as a spawned one has them
         with dask.config.set({'distributed.worker.multiprocessing-method': method}), \
                 (forking.workers_forked() if method == 'fork' else contextlib.nullcontext()):
+            # no dashboard; the scheduler's HTTP routes on any free local port (not 8787: another cluster's, warned)
             return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                scheduler_kwargs={'dashboard': False}, dashboard_address=None,
-                                silence_logs=logging.CRITICAL)
+                                scheduler_kwargs={'dashboard': False, 'dashboard_address': '127.0.0.1:0'},
+                                dashboard_address=None, silence_logs=logging.CRITICAL)
 
     def close(self) -> None:
         with _quiet('distributed'):
