@@ -1,4 +1,4 @@
-"""`gmrt bench sweep`: the sweep engine's speed on this machine, serial against the LocalCluster.
+"""`gmrt bench sweep`: the sweep engine's speed on this machine: LocalCluster, serial, and no engine.
 
 The workload is the wind study's own run (gmrt_study.runs:run_case): the nominal antenna
 tracking at sidereal rate in 20 km/h gusts of the record model, `--duration` simulated seconds
@@ -8,13 +8,13 @@ process when that is safe, see gmrt_sweep.forking) and then once in this process
 serial``), each into its own folder; the two result tables must be identical (the results do not
 depend on the worker count). The cluster goes first so that its workers start as a command's
 would: the run function imported, no run yet (after the serial leg they would inherit its warm
-caches). A third leg, with no engine, measures what the
-machine itself allows: as many plain processes as the cluster had workers (started with the
-workers' environment: one BLAS thread), each given its share of the same runs (every n-th run of
-each controller), told to start together once each has imported the run function, and timed
-from there.
+caches). A third leg, with no engine, measures what the machine itself allows: as many plain
+processes as the cluster had workers (started with the workers' environment: one BLAS thread),
+each given its share of the same runs (every n-th run of each controller), told to start
+together once each has imported the run function, and timed from there.
 
-Printed: runs_per_minute of each leg (the machine's: the sum of each process's own rate);
+Printed: runs_per_minute of each leg (the machine's: the sum of each process's own rate) and
+s_per_run, the mean seconds inside one run (a run slower two at a time is the machine's loss);
 speedup (cluster over serial); machine_speedup (the plain processes over serial: this VM's
 ceiling for this workload, every engine cost left out); engine_efficiency = speedup /
 machine_speedup (what the engine keeps of that ceiling); overhead_fraction (1 - time inside the
@@ -117,7 +117,8 @@ def machine_leg(runs: int, duration: float, seed: int, processes: int) -> dict:
     return {'processes': processes, 'wall_s': max(d['wall_s'] for d in done),
             'run_s': sum(d['run_s'] for d in done),
             'runs_per_minute': sum(60.0 * d['n'] / d['wall_s'] for d in done),
-            's_per_run': [d['run_s'] / d['n'] for d in done], 'env': WORKER_ENV}
+            's_per_run': sum(d['run_s'] for d in done) / sum(d['n'] for d in done),
+            's_per_run_each': [d['run_s'] / d['n'] for d in done], 'env': WORKER_ENV}
 
 
 def _machine_child() -> None:
@@ -164,7 +165,7 @@ def bench_sweep(runs: int = 400, duration: float = 300.0, workers: int | None = 
             load0, st0 = _load(), _steal()
             r = run_sweep(sweep, Path(tmp) / name, eng, progress=progress, label=f'bench sweep ({name})')
             legs[name] = {'workers': r.workers, 'wall_s': r.wall_s, 'run_s': r.run_s,
-                          'runs_per_minute': r.runs_per_minute,
+                          's_per_run': r.run_s / max(1, r.ran), 'runs_per_minute': r.runs_per_minute,
                           'overhead_fraction': r.overhead_fraction,
                           'startup_s': r.startup_s, 'teardown_s': r.teardown_s,
                           'loadavg_before': load0, 'loadavg_after': _load(),

@@ -13,7 +13,8 @@ def test_bench_sweep_reports_the_machine_ceiling(capsys):
     eng = res['engines']
     assert eng['local_cluster']['workers'] == 2 and eng['machine']['processes'] == 2
     assert eng['local_cluster']['start_method'] in ('fork', 'spawn')
-    assert len(eng['machine']['s_per_run']) == 2 and all(s > 0 for s in eng['machine']['s_per_run'])
+    assert len(eng['machine']['s_per_run_each']) == 2 and all(s > 0 for s in eng['machine']['s_per_run_each'])
+    assert all(eng[k]['s_per_run'] > 0 for k in eng)
     for k in ('serial', 'local_cluster', 'machine'):
         assert res['runs_per_minute'][k] == eng[k]['runs_per_minute'] > 0
     assert math.isclose(res['speedup'], res['runs_per_minute']['local_cluster'] / res['runs_per_minute']['serial'])
