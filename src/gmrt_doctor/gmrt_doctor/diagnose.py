@@ -56,8 +56,9 @@ NEXT_SHARE = 0.1
 SIGNAL_SHARE = 0.3
 #: forward selection goes on while a signal's mean squared residual (in noise variances) stands above
 #: this level (plus 5 sqrt(2/n)): below a mismatch's 1.5, so that a second effect left at 1.2-1.5 times
-#: the noise variance behind a first one is still looked for (seed 2 case 6: J_c +30 % behind an 88 ms
-#: delay, V_cmd at 1.50); the analog channels of the independent bench's null recordings sit at <= 1.11
+#: the noise variance behind a first one is still looked for (seed 2 case 6: J_c +30 % behind a 62 ms
+#: delay, V_cmd at 1.50); the analog channels of the independent bench's null recordings sit at <= 1.11.
+#: A family that moves one signal alone is still tried and judged there only above a mismatch (1.5)
 CONTINUE_LEVEL = 1.2
 #: least fall of the nominal model's training cost (noise units: twice a log-likelihood) that reads
 #: the recorded wind samples as samples of a continuous torque rather than held ones
@@ -279,7 +280,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         # whatever its place in the first (there, beside a large first effect, it lowered nothing: bench
         # seed 1 case 43, a -26 mV tacho channel offset under a 151 arcsec backlash)
         # a family that acts on a signal still above its floor alone is tried too (the encoder's count)
-        nxt += [f for n in still for f in _SIGNAL_FAMILIES.get(n, ()) if f not in have]
+        nxt += [f for n in left['mismatched_signals'] for f in _SIGNAL_FAMILIES.get(n, ()) if f not in have]
         stacked = [Joint([c for c, _, _ in found] + [c2], [v for _, v, _ in found] + [{}],
                          [False] * len(found) + [True], rec)
                    for c2 in cands if c2.family not in have and (c2.family in nxt or c2.measurement_only)]
@@ -298,7 +299,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
         more = ck.share * excess0 / remaining if ck is not None else 0.0
         rounds[-1]['share_of_remaining'] = more
         if ck is None or more < NEXT_SHARE:
-            alone = _one_signal_pick(hk, still, have)
+            alone = _one_signal_pick(hk, left['mismatched_signals'], have)
             if alone is not None:
                 ev = alone.one_signal
                 ev['picked'] = True
