@@ -35,7 +35,7 @@ from gmrt_common.axis_params import AxisParams
 from .dac import describe as describe_dac, read_dac
 from .effects import Candidate, DacResolution, library
 from .fit import FitResult, fit_candidate, probe_candidate
-from .locate import locate, mains_lines, noise_floors
+from .locate import above_floor, locate, mains_lines, noise_floors
 from .objective import Objective, Split
 from .recording import Recording, RecordingError
 from .replay import Prediction, Replayer, SimCache, resolve
@@ -350,8 +350,7 @@ def diagnose(rec: Recording, config: AxisParams, progress=None,
 
 def _above(located: dict, level: float) -> list[str]:
     """The signals whose mean squared residual stands above `level` noise variances (plus 5 sqrt(2/n))."""
-    return [n for n, s in located['signals'].items()
-            if s['excess'] ** 2 > level + 5.0 * math.sqrt(2.0 / max(s.get('samples', 1), 1))]
+    return [n for n, s in located['signals'].items() if above_floor(s['excess'] ** 2, s['samples'], level)]
 
 
 def _one_signal_pick(hyps: list[Hypothesis], mismatched: list[str], have: set) -> Hypothesis | None:

@@ -38,6 +38,14 @@ from .replay import Prediction
 __all__ = ['noise_floors', 'mains_lines', 'locate', 'regimes', 'summary_lines']
 
 WINDOW_S = 0.2
+#: a mismatch: a mean squared residual above this many noise variances (plus 5 sqrt(2/n))
+MISMATCH_LEVEL = 1.5
+
+
+def above_floor(mean_r2, n: int, level: float = MISMATCH_LEVEL):
+    """Whether a mean of `n` squared residuals (noise variances; a float or an array of means) stands
+    above `level`, beyond the chance of white noise (5 sqrt(2/n), the mean's spread)."""
+    return mean_r2 > level + 5.0 * math.sqrt(2.0 / n)
 REVERSAL_S = 0.15
 #: replay fidelity: differences below this share of a signal's rms deviation are not called
 #: a mismatch (a noise-free recording of the node graph, its loops split and exchanged every
@@ -90,8 +98,7 @@ def _windows(t: np.ndarray, r2: np.ndarray, name: str, min_n: int) -> list[dict]
     n = max(min_n, int(round(WINDOW_S / dt)))
     n = min(n, t.size)
     mean = np.convolve(r2, np.ones(n) / n, mode='same')
-    thr = 1.5 + 5.0 * math.sqrt(2.0 / n)
-    flag = mean > thr
+    flag = above_floor(mean, n)
     out = []
     if not flag.any():
         return out
@@ -208,7 +215,7 @@ def locate(rec: Recording, nominal: Prediction, sigma: dict[str, float], obj: Ob
         sig[name] = {'unit': UNITS.get(name, ''), 'noise_floor': sigma[name],
                      'rms_residual': float(np.sqrt(np.mean(resid ** 2))),
                      'excess': excess, 'nrmse': float(np.sqrt(np.mean(resid ** 2)) / std), 'samples': int(r2.size),
-                     'mismatch': bool(np.mean(r2) > 1.5 + 5.0 * math.sqrt(2.0 / r2.size))}
+                     'mismatch': bool(above_floor(float(np.mean(r2)), r2.size))}
         t = rec.times(name)[live]
         windows += _windows(t, r2, name, 10 if name in ('encoder', 'demand') else 5)
         fs = 1.0 / float(np.median(np.diff(t)))
